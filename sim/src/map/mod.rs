@@ -1,0 +1,434 @@
+//! Bird's-eye pictures of a town (`sim map`): road surface, sidewalks,
+//! lots, lanes with their directions, junctions, traffic lights, numbered
+//! spawn points, and optionally a route coloured by its commands.
+
+mod text;
+
+use glam::DVec2;
+use tiny_skia::{Color, FillRule, Paint, PathBuilder, Pixmap, Stroke, Transform};
+
+use crate::geom::dir_of;
+use crate::route::{Command, Route};
+use crate::town::{LaneKind, Rgb, Surface, Town};
+
+/// What to draw.
+#[derive(Clone, Debug)]
+pub struct MapOptions {
+    /// Pixels per metre.
+    pub scale: f64,
+    /// Label spawn points with their numbers.
+    pub spawn_labels: bool,
+    /// Route to overlay, with a caption.
+    pub route: Option<(Route, String)>,
+}
+
+impl Default for MapOptions {
+    fn default() -> Self {
+        Self {
+            scale: 3.0,
+            spawn_labels: true,
+            route: None,
+        }
+    }
+}
+
+/// Colour of a command on maps and in legends.
+pub fn command_color(c: Command) -> Rgb {
+    match c {
+        Command::LaneFollow => [40, 110, 255],
+        Command::Left => [255, 140, 0],
+        Command::Right => [220, 0, 200],
+        Command::Straight => [0, 200, 200],
+        Command::ReachGoal => [0, 190, 0],
+    }
+}
+
+fn rgb(c: Rgb) -> Color {
+    Color::from_rgba8(c[0], c[1], c[2], 255)
+}
+
+fn paint(c: Color) -> Paint<'static> {
+    let mut p = Paint::default();
+    p.set_color(c);
+    p.anti_alias = true;
+    p
+}
+
+struct View {
+    lo: DVec2,
+    hi: DVec2,
+    k: f64,
+}
+
+impl View {
+    fn px(&self, p: DVec2) -> (f32, f32) {
+        (
+            ((p.x - self.lo.x) * self.k) as f32,
+            ((self.hi.y - p.y) * self.k) as f32,
+        )
+    }
+}
+
+fn polyline(view: &View, pts: &[DVec2]) -> Option<tiny_skia::Path> {
+    let mut pb = PathBuilder::new();
+    for (i, p) in pts.iter().enumerate() {
+        let (x, y) = view.px(*p);
+        if i == 0 {
+            pb.move_to(x, y)
+        } else {
+            pb.line_to(x, y)
+        }
+    }
+    pb.finish()
+}
+
+fn polygon(view: &View, pts: &[DVec2]) -> Option<tiny_skia::Path> {
+    let mut pb = PathBuilder::new();
+    for (i, p) in pts.iter().enumerate() {
+        let (x, y) = view.px(*p);
+        if i == 0 {
+            pb.move_to(x, y)
+        } else {
+            pb.line_to(x, y)
+        }
+    }
+    pb.close();
+    pb.finish()
+}
+
+fn stroke(width: f32) -> Stroke {
+    Stroke {
+        width,
+        line_cap: tiny_skia::LineCap::Round,
+        line_join: tiny_skia::LineJoin::Round,
+        ..Stroke::default()
+    }
+}
+
+fn circle(pm: &mut Pixmap, view: &View, p: DVec2, r: f32, c: Color) {
+    let (x, y) = view.px(p);
+    if let Some(path) = PathBuilder::from_circle(x, y, r) {
+        pm.fill_path(
+            &path,
+            &paint(c),
+            FillRule::Winding,
+            Transform::identity(),
+            None,
+        );
+    }
+}
+
+fn arrow(pm: &mut Pixmap, view: &View, at: DVec2, dir: DVec2, size: f64, c: Color) {
+    let n = dir.perp();
+    let tri = [
+        at + dir * size,
+        at - dir * size * 0.6 + n * size * 0.6,
+        at - dir * size * 0.6 - n * size * 0.6,
+    ];
+    if let Some(path) = polygon(view, &tri) {
+        pm.fill_path(
+            &path,
+            &paint(c),
+            FillRule::Winding,
+            Transform::identity(),
+            None,
+        );
+    }
+}
+
+/// Draws the town; returns an RGBA image.
+pub fn draw(town: &Town, opts: &MapOptions) -> image::RgbaImage {
+    let style = &town.scenery().style;
+    // Everything the town holds, plus a band on top for the title and legend.
+    let (mut lo, mut hi) = town.bounds();
+    for b in &town.scenery().buildings {
+        let fp = crate::geom::OrientedBox {
+            centre: b.centre,
+            yaw: b.yaw,
+            half_extents: b.size / 2.0,
+        };
+        for c in fp.corners() {
+            lo = lo.min(c - 2.0);
+            hi = hi.max(c + 2.0);
+        }
+    }
+    let header_px = if opts.route.is_some() { 150.0 } else { 36.0 };
+    hi.y += header_px / opts.scale;
+    let view = View {
+        lo,
+        hi,
+        k: opts.scale,
+    };
+    let (w, h) = (
+        ((hi.x - lo.x) * opts.scale).ceil() as u32,
+        ((hi.y - lo.y) * opts.scale).ceil() as u32,
+    );
+    let mut pm = Pixmap::new(w, h).expect("map size is positive");
+
+    // Surfaces, one query per pixel.
+    let asphalt = style.asphalt;
+    let junction = asphalt.map(|c| c.saturating_add(18));
+    {
+        let data = pm.data_mut();
+        for y in 0..h {
+            for x in 0..w {
+                let p = DVec2::new(
+                    lo.x + (x as f64 + 0.5) / opts.scale,
+                    hi.y - (y as f64 + 0.5) / opts.scale,
+                );
+                let c = match town.surface_at(p) {
+                    Surface::Lane { .. } => asphalt,
+                    Surface::Junction(_) => junction,
+                    Surface::Sidewalk => style.sidewalk,
+                    Surface::Offroad => style.ground,
+                };
+                let i = ((y * w + x) * 4) as usize;
+                data[i..i + 4].copy_from_slice(&[c[0], c[1], c[2], 255]);
+            }
+        }
+    }
+    let sc = town.scenery();
+    for b in &sc.buildings {
+        let fp = crate::geom::OrientedBox {
+            centre: b.centre,
+            yaw: b.yaw,
+            half_extents: b.size / 2.0,
+        };
+        if let Some(path) = polygon(&view, &fp.corners()) {
+            pm.fill_path(
+                &path,
+                &paint(rgb(sc.style.roofs[b.roof as usize])),
+                FillRule::Winding,
+                Transform::identity(),
+                None,
+            );
+            pm.stroke_path(
+                &path,
+                &paint(rgb(sc.style.facades[b.facade as usize])),
+                &stroke(2.0),
+                Transform::identity(),
+                None,
+            );
+        }
+    }
+    for f in &sc.fences {
+        if let Some(path) = polyline(&view, &[f.from, f.to]) {
+            pm.stroke_path(
+                &path,
+                &paint(Color::from_rgba8(120, 90, 60, 255)),
+                &stroke(1.5),
+                Transform::identity(),
+                None,
+            );
+        }
+    }
+    for t in &sc.trees {
+        circle(
+            &mut pm,
+            &view,
+            t.pos,
+            (t.crown * opts.scale) as f32,
+            rgb(sc.style.foliage[t.foliage as usize]),
+        );
+    }
+    for p in &sc.poles {
+        circle(
+            &mut pm,
+            &view,
+            p.pos,
+            1.5,
+            Color::from_rgba8(60, 60, 60, 255),
+        );
+    }
+
+    // Lanes: road lanes with direction arrows, connectors thin.
+    let lane_c = Color::from_rgba8(255, 255, 255, 110);
+    let conn_c = Color::from_rgba8(255, 230, 120, 90);
+    for l in town.lanes() {
+        let road = matches!(l.kind, LaneKind::Road { .. });
+        if let Some(path) = polyline(&view, &l.points) {
+            pm.stroke_path(
+                &path,
+                &paint(if road { lane_c } else { conn_c }),
+                &stroke(if road { 1.2 } else { 0.8 }),
+                Transform::identity(),
+                None,
+            );
+        }
+        if road {
+            let mut s = 10.0;
+            while s < l.length() - 5.0 {
+                arrow(
+                    &mut pm,
+                    &view,
+                    l.line.point_at(s),
+                    l.line.direction_at(s),
+                    1.6,
+                    Color::from_rgba8(255, 255, 255, 200),
+                );
+                s += 25.0;
+            }
+        }
+    }
+    for j in town.junctions() {
+        let hs = j.half_size;
+        let sq = [
+            j.centre + DVec2::new(-hs, -hs),
+            j.centre + DVec2::new(hs, -hs),
+            j.centre + DVec2::new(hs, hs),
+            j.centre + DVec2::new(-hs, hs),
+        ];
+        if let Some(path) = polygon(&view, &sq) {
+            pm.stroke_path(
+                &path,
+                &paint(Color::from_rgba8(255, 80, 80, 160)),
+                &stroke(1.0),
+                Transform::identity(),
+                None,
+            );
+        }
+        let label = format!("J{}", j.id);
+        let (x, y) = view.px(j.centre);
+        text::draw(
+            &mut pm,
+            &label,
+            x - text::width(&label, 1.0) / 2.0,
+            y - 4.0,
+            1.0,
+            Color::from_rgba8(160, 0, 0, 255),
+            false,
+        );
+    }
+    for l in town.lights() {
+        circle(
+            &mut pm,
+            &view,
+            l.pos,
+            4.0,
+            Color::from_rgba8(20, 20, 20, 255),
+        );
+        circle(
+            &mut pm,
+            &view,
+            l.pos,
+            2.5,
+            Color::from_rgba8(255, 60, 40, 255),
+        );
+        let (x, y) = view.px(l.pos);
+        let (fx, fy) = view.px(l.pos + dir_of(l.yaw) * 3.0);
+        let mut pb = PathBuilder::new();
+        pb.move_to(x, y);
+        pb.line_to(fx, fy);
+        if let Some(path) = pb.finish() {
+            pm.stroke_path(
+                &path,
+                &paint(Color::from_rgba8(20, 20, 20, 255)),
+                &stroke(1.5),
+                Transform::identity(),
+                None,
+            );
+        }
+    }
+
+    if let Some((route, caption)) = &opts.route {
+        for (a, b, cmd) in route.command_spans() {
+            let n = ((b - a) / 0.5).ceil().max(1.0) as usize;
+            let pts: Vec<DVec2> = (0..=n)
+                .map(|i| route.line.point_at(a + (b - a) * i as f64 / n as f64))
+                .collect();
+            if let Some(path) = polyline(&view, &pts) {
+                pm.stroke_path(
+                    &path,
+                    &paint(rgb(command_color(cmd))),
+                    &stroke((opts.scale * 1.6) as f32),
+                    Transform::identity(),
+                    None,
+                );
+            }
+        }
+        let start = route.line.point_at(0.0);
+        let goal = route.line.point_at(route.length());
+        circle(
+            &mut pm,
+            &view,
+            start,
+            (opts.scale * 2.5) as f32,
+            Color::from_rgba8(0, 0, 0, 255),
+        );
+        circle(
+            &mut pm,
+            &view,
+            start,
+            (opts.scale * 1.8) as f32,
+            Color::from_rgba8(255, 255, 255, 255),
+        );
+        circle(
+            &mut pm,
+            &view,
+            goal,
+            (opts.scale * 2.5) as f32,
+            Color::from_rgba8(0, 0, 0, 255),
+        );
+        circle(
+            &mut pm,
+            &view,
+            goal,
+            (opts.scale * 1.8) as f32,
+            rgb(command_color(Command::ReachGoal)),
+        );
+        let mut y = 30.0;
+        let fit = ((w as f32 - 20.0) / text::width(caption, 1.0)).clamp(1.0, 2.0);
+        text::draw(&mut pm, caption, 10.0, y, fit, Color::BLACK, true);
+        y += 24.0;
+        for cmd in [
+            Command::LaneFollow,
+            Command::Left,
+            Command::Right,
+            Command::Straight,
+            Command::ReachGoal,
+        ] {
+            text::draw(
+                &mut pm,
+                &format!("## {} ({})", cmd.name(), cmd.code()),
+                10.0,
+                y,
+                1.5,
+                rgb(command_color(cmd)),
+                true,
+            );
+            y += 16.0;
+        }
+    }
+
+    for sp in town.spawn_points() {
+        arrow(
+            &mut pm,
+            &view,
+            sp.pos,
+            dir_of(sp.yaw),
+            2.2,
+            Color::from_rgba8(0, 90, 255, 255),
+        );
+        if opts.spawn_labels {
+            let (x, y) = view.px(sp.pos + dir_of(sp.yaw).perp() * -3.5);
+            let label = sp.id.to_string();
+            text::draw(
+                &mut pm,
+                &label,
+                x - text::width(&label, 1.0) / 2.0,
+                y - 4.0,
+                1.0,
+                Color::from_rgba8(0, 40, 140, 255),
+                true,
+            );
+        }
+    }
+    text::draw(&mut pm, town.name(), 10.0, 8.0, 2.0, Color::BLACK, true);
+
+    let mut img = image::RgbaImage::from_raw(w, h, pm.take()).expect("pixmap matches its size");
+    // tiny-skia stores premultiplied alpha; everything we draw is opaque.
+    for p in img.pixels_mut() {
+        p.0[3] = 255;
+    }
+    img
+}

@@ -1,0 +1,93 @@
+//! The `sim` commands, run as a user runs them.
+
+use std::process::Command;
+
+fn sim(args: &[&str]) -> (bool, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_sim"))
+        .args(args)
+        .output()
+        .unwrap();
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn info_prints_the_table() {
+    let (ok, out, err) = sim(&["info", "--town", "Town02", "--step", "0.5"]);
+    assert!(ok, "{err}");
+    assert!(out.contains("| T-junctions | 8 |"), "{out}");
+    assert!(out.contains("| traffic lights | 24 |"), "{out}");
+    assert!(out.contains("sidewalk area"), "{out}");
+}
+
+#[test]
+fn map_writes_a_picture_with_a_route() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("m.png");
+    let (ok, stdout, err) = sim(&[
+        "map",
+        "--town",
+        "Town02",
+        "--route",
+        "19:66",
+        "--scale",
+        "1.5",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    assert!(stdout.contains("wrote"));
+    let img = image::open(&out).unwrap().to_rgb8();
+    let (lo, hi) = sim::Town::load(sim::assets::town_path("Town02"))
+        .unwrap()
+        .bounds();
+    assert!(
+        img.width() >= ((hi.x - lo.x) * 1.5) as u32
+            && img.width() < ((hi.x - lo.x) * 1.5) as u32 + 100
+    );
+    // The route's LANE_FOLLOW colour is in the picture.
+    assert!(img.pixels().any(|p| p.0 == [40, 110, 255]));
+}
+
+#[test]
+fn routes_lists_every_pair() {
+    let (ok, out, err) = sim(&["routes", "--suite", "corl2017", "--town", "Town01"]);
+    assert!(ok, "{err}");
+    assert!(out.contains("75 routes, all planned."), "{out}");
+}
+
+#[test]
+fn bad_input_gets_a_clear_error() {
+    let (ok, _, err) = sim(&[
+        "map",
+        "--town",
+        "Town01",
+        "--route",
+        "5:999",
+        "--out",
+        "/tmp/never.png",
+    ]);
+    assert!(!ok);
+    assert!(err.contains("there is no spawn point 999"), "{err}");
+    let (ok, _, err) = sim(&["info", "--town", "NoSuchTown"]);
+    assert!(!ok);
+    assert!(err.contains("NoSuchTown.ron: cannot read"), "{err}");
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("bad.txt");
+    std::fs::write(&bad, "1,2,3\n").unwrap();
+    let style = concat!(env!("CARGO_MANIFEST_DIR"), "/../towns/style/Town01.ron");
+    let (ok, _, err) = sim(&[
+        "town",
+        "import-carla",
+        bad.to_str().unwrap(),
+        "--style",
+        style,
+        "--out",
+        dir.path().join("t.ron").to_str().unwrap(),
+    ]);
+    assert!(!ok);
+    assert!(err.contains("bad.txt:1:"), "{err}");
+}
