@@ -215,6 +215,27 @@ impl OrientedBox {
         })
     }
 
+    /// Whether two boxes overlap (separating-axis test).
+    pub fn overlaps(&self, other: &OrientedBox) -> bool {
+        let (a, b) = (self.corners(), other.corners());
+        let axes = [
+            dir_of(self.yaw),
+            dir_of(self.yaw).perp(),
+            dir_of(other.yaw),
+            dir_of(other.yaw).perp(),
+        ];
+        axes.iter().all(|ax| {
+            let span = |pts: &[DVec2; 4]| {
+                pts.iter()
+                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
+                        (lo.min(p.dot(*ax)), hi.max(p.dot(*ax)))
+                    })
+            };
+            let ((a0, a1), (b0, b1)) = (span(&a), span(&b));
+            a0 <= b1 && b0 <= a1
+        })
+    }
+
     /// Whether `p` lies inside the box.
     pub fn contains(&self, p: DVec2) -> bool {
         let d = p - self.centre;

@@ -13,6 +13,7 @@ pub mod map;
 pub mod route;
 pub mod suite;
 pub mod town;
+pub mod world;
 
 pub use geom::OrientedBox;
 pub use route::{Command, Route};

@@ -6,11 +6,13 @@ use std::path::PathBuf;
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
 use sim::carla::{ImportOptions, PlannerGraph, RouteShape};
-use sim::map::MapOptions;
+use sim::map::{Canvas, MapOptions};
 use sim::route::{corl2017_timeout_s, nocrash_timeout_s, plan_spawns};
 use sim::suite::PoseLists;
 use sim::town::{Style, Town};
+use sim::world::{Control, FRAME_DT, Monitor, Scenario, WINDOW_S, World};
 use sim::{assets, fsutil};
+use std::sync::Arc;
 
 #[derive(Parser)]
 #[command(name = "sim", about = "samdrive's town driving simulator", version)]
@@ -57,6 +59,57 @@ enum Cmd {
         #[arg(long, default_value = "Town01")]
         town: String,
     },
+    /// Run the world (idle ego or none) and report traffic health; optionally a GIF.
+    Run {
+        /// Town name (towns/NAME.ron) or path.
+        #[arg(long, default_value = "Town01")]
+        town: String,
+        /// NPC vehicles.
+        #[arg(long, default_value_t = 100)]
+        vehicles: usize,
+        /// Pedestrians.
+        #[arg(long, default_value_t = 250)]
+        pedestrians: usize,
+        /// Simulated seconds.
+        #[arg(long, default_value_t = 120.0)]
+        seconds: f64,
+        /// Scenario seed.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Put an idle (braking) ego at this spawn point.
+        #[arg(long)]
+        ego: Option<usize>,
+        /// Write a bird's-eye animated GIF here (and its last frame as PNG beside it).
+        #[arg(long)]
+        gif: Option<PathBuf>,
+        /// Simulated seconds between GIF frames.
+        #[arg(long, default_value_t = 1.0)]
+        gif_every: f64,
+        /// GIF pixels per metre.
+        #[arg(long, default_value_t = 2.0)]
+        gif_scale: f64,
+    },
+    /// Frames per second of physics + traffic, without rendering.
+    BenchStep {
+        /// Town name (towns/NAME.ron) or path.
+        #[arg(long, default_value = "Town01")]
+        town: String,
+        /// NPC vehicles.
+        #[arg(long, default_value_t = 100)]
+        vehicles: usize,
+        /// Pedestrians.
+        #[arg(long, default_value_t = 250)]
+        pedestrians: usize,
+        /// Frames to time.
+        #[arg(long, default_value_t = 3000)]
+        frames: u64,
+        /// Ego spawn point (an ego driving straight at 30% throttle); none with --no-ego.
+        #[arg(long, default_value_t = 10)]
+        ego: usize,
+        /// Run without an ego.
+        #[arg(long)]
+        no_ego: bool,
+    },
     /// Town files: import from CARLA.
     Town {
         #[command(subcommand)]
@@ -93,6 +146,34 @@ enum TownCmd {
         #[arg(long)]
         shape_suite: Option<PathBuf>,
     },
+}
+
+fn progress(len: u64, unit: &str) -> indicatif::ProgressBar {
+    let bar = indicatif::ProgressBar::new(len);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(&format!(
+            "{{bar:40}} {{pos}}/{{len}} {unit} {{per_sec}} ETA {{eta}}"
+        ))
+        .expect("valid template"),
+    );
+    bar
+}
+
+fn write_gif(path: &std::path::Path, frames: &[image::RgbaImage]) -> Result<()> {
+    let mut bytes = Vec::new();
+    {
+        let mut enc = image::codecs::gif::GifEncoder::new_with_speed(&mut bytes, 20);
+        enc.set_repeat(image::codecs::gif::Repeat::Infinite)?;
+        for f in frames {
+            enc.encode_frame(image::Frame::from_parts(
+                f.clone(),
+                0,
+                0,
+                image::Delay::from_numer_denom_ms(100, 1),
+            ))?;
+        }
+    }
+    fsutil::write_atomic(path, &bytes).with_context(|| format!("writing {}", path.display()))
 }
 
 fn load_town(name: &str) -> Result<Town> {
@@ -189,6 +270,7 @@ fn main() -> Result<()> {
                 &t,
                 &MapOptions {
                     scale,
+                    spawn_points: true,
                     spawn_labels: !no_labels,
                     route,
                 },
@@ -206,6 +288,175 @@ fn main() -> Result<()> {
                 out.display(),
                 img.width(),
                 img.height()
+            )?;
+        }
+        Cmd::Run {
+            town,
+            vehicles,
+            pedestrians,
+            seconds,
+            seed,
+            ego,
+            gif,
+            gif_every,
+            gif_scale,
+        } => {
+            let t = Arc::new(load_town(&town)?);
+            let mut world = World::new(Scenario {
+                town: t.clone(),
+                weather: 1,
+                vehicles,
+                pedestrians,
+                seed,
+                ego,
+            })?;
+            let frames = (seconds / FRAME_DT).round() as u64;
+            let every = ((gif_every / FRAME_DT).round() as u64).max(1);
+            let base = gif.as_ref().map(|_| {
+                Canvas::new(
+                    &t,
+                    &MapOptions {
+                        scale: gif_scale,
+                        spawn_points: false,
+                        spawn_labels: false,
+                        route: None,
+                    },
+                )
+            });
+            let mut gif_frames = Vec::new();
+            let mut monitor = Monitor::default();
+            let bar = progress(frames, "frames");
+            let started = std::time::Instant::now();
+            for _ in 0..frames {
+                let m = world.step(Control {
+                    brake: 1.0,
+                    ..Control::default()
+                });
+                if let Some(base) = &base
+                    && m.frame % every == 0
+                {
+                    let mut c = base.clone();
+                    c.draw_world(&t, m);
+                    c.caption(&format!(
+                        "t = {:5.1} s  {vehicles} vehicles  {pedestrians} pedestrians  seed {seed}",
+                        m.time
+                    ));
+                    gif_frames.push(c.to_image());
+                }
+                monitor.observe(&world);
+                bar.inc(1);
+            }
+            bar.finish_and_clear();
+            let wall = started.elapsed().as_secs_f64();
+            let r = monitor.report();
+            writeln!(
+                text,
+                "| {} {vehicles} vehicles / {pedestrians} pedestrians, seed {seed} | |\n|---|---:|",
+                t.name()
+            )?;
+            writeln!(
+                text,
+                "| simulated | {:.0} s ({:.0}× real time incl. monitoring{}) |",
+                r.seconds,
+                r.seconds / wall,
+                if gif.is_some() { " and GIF" } else { "" }
+            )?;
+            writeln!(
+                text,
+                "| vehicle-hours / NPC km | {:.2} h / {:.1} km |",
+                r.vehicle_hours, r.npc_km
+            )?;
+            writeln!(
+                text,
+                "| NPC–NPC collisions | {} ({:.2} per 10 vehicle-hours) |",
+                r.npc_collisions,
+                r.npc_collisions as f64 / r.vehicle_hours.max(1e-9) * 10.0
+            )?;
+            writeln!(
+                text,
+                "| lowest share of vehicles moving per {WINDOW_S:.0} s window | {:.1} % |",
+                r.min_moved_share * 100.0
+            )?;
+            writeln!(text, "| stuck vehicles respawned | {} |", r.respawns)?;
+            writeln!(
+                text,
+                "| pedestrian-frames inside buildings | {} |",
+                r.pedestrians_in_buildings
+            )?;
+            for (time, at) in &r.collision_sites {
+                let place = match t.surface_at(*at) {
+                    sim::town::Surface::Junction(j) => format!("in junction {j}"),
+                    sim::town::Surface::Lane { lane, .. } => format!("on lane {lane}"),
+                    other => format!("{other:?}"),
+                };
+                writeln!(
+                    text,
+                    "NPC–NPC contact at t = {time:.1} s, ({:.1}, {:.1}) {place}",
+                    at.x, at.y
+                )?;
+            }
+            if let (Some(path), Some(last)) = (&gif, gif_frames.last()) {
+                write_gif(path, &gif_frames)?;
+                let png = path.with_extension("png");
+                let mut bytes = Vec::new();
+                last.write_to(
+                    &mut std::io::Cursor::new(&mut bytes),
+                    image::ImageFormat::Png,
+                )?;
+                fsutil::write_atomic(&png, &bytes)?;
+                writeln!(
+                    text,
+                    "\nwrote {} ({} frames) and {}",
+                    path.display(),
+                    gif_frames.len(),
+                    png.display()
+                )?;
+            }
+        }
+        Cmd::BenchStep {
+            town,
+            vehicles,
+            pedestrians,
+            frames,
+            ego,
+            no_ego,
+        } => {
+            let t = Arc::new(load_town(&town)?);
+            let ego = (!no_ego).then_some(ego);
+            let mut world = World::new(Scenario {
+                town: t.clone(),
+                weather: 1,
+                vehicles,
+                pedestrians,
+                seed: 1,
+                ego,
+            })?;
+            for _ in 0..50 {
+                world.step(Control {
+                    throttle: 0.3,
+                    ..Control::default()
+                });
+            }
+            let started = std::time::Instant::now();
+            for _ in 0..frames {
+                world.step(Control {
+                    throttle: 0.3,
+                    ..Control::default()
+                });
+            }
+            let wall = started.elapsed().as_secs_f64();
+            writeln!(
+                text,
+                "{} with {vehicles} vehicles, {pedestrians} pedestrians, {}: {:.0} frames/s ({:.3} ms per frame, {:.0}× real time), one core",
+                t.name(),
+                if ego.is_some() {
+                    "ego driving"
+                } else {
+                    "no ego"
+                },
+                frames as f64 / wall,
+                wall / frames as f64 * 1000.0,
+                frames as f64 * FRAME_DT / wall
             )?;
         }
         Cmd::Routes { suite, town } => {

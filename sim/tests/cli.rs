@@ -91,3 +91,63 @@ fn bad_input_gets_a_clear_error() {
     assert!(!ok);
     assert!(err.contains("bad.txt:1:"), "{err}");
 }
+
+#[test]
+fn run_reports_traffic_and_writes_a_gif() {
+    let dir = tempfile::tempdir().unwrap();
+    let gif = dir.path().join("t.gif");
+    let (ok, out, err) = sim(&[
+        "run",
+        "--town",
+        "Town02",
+        "--vehicles",
+        "10",
+        "--pedestrians",
+        "20",
+        "--seconds",
+        "4",
+        "--gif",
+        gif.to_str().unwrap(),
+        "--gif-every",
+        "1",
+    ]);
+    assert!(ok, "{err}");
+    assert!(out.contains("NPC–NPC collisions"), "{out}");
+    assert!(out.contains("wrote"), "{out}");
+    assert!(gif.exists() && dir.path().join("t.png").exists());
+    let frames = image::AnimationDecoder::into_frames(
+        image::codecs::gif::GifDecoder::new(std::io::BufReader::new(
+            std::fs::File::open(&gif).unwrap(),
+        ))
+        .unwrap(),
+    );
+    assert_eq!(frames.count(), 4);
+}
+
+#[test]
+fn bench_step_prints_a_rate_and_bad_counts_fail() {
+    let (ok, out, err) = sim(&[
+        "bench-step",
+        "--town",
+        "Town02",
+        "--vehicles",
+        "5",
+        "--pedestrians",
+        "5",
+        "--frames",
+        "20",
+    ]);
+    assert!(ok, "{err}");
+    assert!(out.contains("frames/s"), "{out}");
+    let (ok, _, err) = sim(&[
+        "run",
+        "--town",
+        "Town02",
+        "--vehicles",
+        "500",
+        "--seconds",
+        "1",
+    ]);
+    assert!(!ok);
+    assert!(err.contains("vehicles do not fit"), "{err}");
+}

@@ -16,6 +16,8 @@ use crate::town::{LaneKind, Rgb, Surface, Town};
 pub struct MapOptions {
     /// Pixels per metre.
     pub scale: f64,
+    /// Draw spawn points (arrows).
+    pub spawn_points: bool,
     /// Label spawn points with their numbers.
     pub spawn_labels: bool,
     /// Route to overlay, with a caption.
@@ -26,6 +28,7 @@ impl Default for MapOptions {
     fn default() -> Self {
         Self {
             scale: 3.0,
+            spawn_points: true,
             spawn_labels: true,
             route: None,
         }
@@ -54,6 +57,7 @@ fn paint(c: Color) -> Paint<'static> {
     p
 }
 
+#[derive(Clone)]
 struct View {
     lo: DVec2,
     hi: DVec2,
@@ -138,6 +142,101 @@ fn arrow(pm: &mut Pixmap, view: &View, at: DVec2, dir: DVec2, size: f64, c: Colo
 
 /// Draws the town; returns an RGBA image.
 pub fn draw(town: &Town, opts: &MapOptions) -> image::RgbaImage {
+    Canvas::new(town, opts).to_image()
+}
+
+/// A drawn town map that moving things can be drawn on.
+#[derive(Clone)]
+pub struct Canvas {
+    pm: Pixmap,
+    view: View,
+}
+
+impl Canvas {
+    /// The town's map as [`draw`] makes it.
+    pub fn new(town: &Town, opts: &MapOptions) -> Self {
+        let (pm, view) = base(town, opts);
+        Self { pm, view }
+    }
+
+    /// Draws the world's vehicles, pedestrians, light states and ego.
+    pub fn draw_world(&mut self, town: &Town, m: &crate::world::Measurements) {
+        use crate::world::LightState;
+        let (pm, view) = (&mut self.pm, &self.view);
+        for (l, state) in town.lights().iter().zip(&m.lights) {
+            let c = match state {
+                LightState::Green => Color::from_rgba8(0, 230, 0, 255),
+                LightState::Yellow => Color::from_rgba8(255, 210, 0, 255),
+                LightState::Red => Color::from_rgba8(255, 30, 30, 255),
+            };
+            circle(pm, view, l.pos, (view.k * 1.6) as f32, Color::BLACK);
+            circle(pm, view, l.pos, (view.k * 1.2) as f32, c);
+        }
+        let boxed = |pm: &mut Pixmap, a: &crate::world::AgentState, fill: Color| {
+            let b = crate::geom::OrientedBox {
+                centre: a.pos,
+                yaw: a.yaw,
+                half_extents: DVec2::new(a.size.0, a.size.1) / 2.0,
+            };
+            if let Some(path) = polygon(view, &b.corners()) {
+                pm.fill_path(
+                    &path,
+                    &paint(fill),
+                    FillRule::Winding,
+                    Transform::identity(),
+                    None,
+                );
+                pm.stroke_path(
+                    &path,
+                    &paint(Color::BLACK),
+                    &stroke(1.0),
+                    Transform::identity(),
+                    None,
+                );
+            }
+        };
+        for v in &m.vehicles {
+            boxed(pm, v, Color::from_rgba8(0, 210, 255, 255));
+        }
+        for p in &m.pedestrians {
+            circle(
+                pm,
+                view,
+                p.pos,
+                (view.k * 0.6).max(1.5) as f32,
+                Color::from_rgba8(255, 120, 0, 255),
+            );
+        }
+        if let Some(e) = &m.ego {
+            let a = crate::world::AgentState {
+                pos: e.pos,
+                yaw: e.yaw,
+                speed: e.speed,
+                size: (4.5, 1.9),
+            };
+            boxed(pm, &a, Color::from_rgba8(255, 0, 200, 255));
+        }
+    }
+
+    /// Writes a caption in the top-left corner, below the town's name.
+    pub fn caption(&mut self, text: &str) {
+        text::draw(&mut self.pm, text, 10.0, 30.0, 1.5, Color::BLACK, true);
+    }
+
+    /// The picture.
+    pub fn to_image(&self) -> image::RgbaImage {
+        let mut img =
+            image::RgbaImage::from_raw(self.pm.width(), self.pm.height(), self.pm.data().to_vec())
+                .expect("pixmap matches its size");
+        // tiny-skia stores premultiplied alpha; everything we draw is opaque.
+        for p in img.pixels_mut() {
+            p.0[3] = 255;
+        }
+        img
+    }
+}
+
+fn base(town: &Town, opts: &MapOptions) -> (Pixmap, View) {
     let style = &town.scenery().style;
     // Everything the town holds, plus a band on top for the title and legend.
     let (mut lo, mut hi) = town.bounds();
@@ -400,7 +499,7 @@ pub fn draw(town: &Town, opts: &MapOptions) -> image::RgbaImage {
         }
     }
 
-    for sp in town.spawn_points() {
+    for sp in town.spawn_points().iter().filter(|_| opts.spawn_points) {
         arrow(
             &mut pm,
             &view,
@@ -424,11 +523,5 @@ pub fn draw(town: &Town, opts: &MapOptions) -> image::RgbaImage {
         }
     }
     text::draw(&mut pm, town.name(), 10.0, 8.0, 2.0, Color::BLACK, true);
-
-    let mut img = image::RgbaImage::from_raw(w, h, pm.take()).expect("pixmap matches its size");
-    // tiny-skia stores premultiplied alpha; everything we draw is opaque.
-    for p in img.pixels_mut() {
-        p.0[3] = 255;
-    }
-    img
+    (pm, view)
 }

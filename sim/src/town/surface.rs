@@ -149,3 +149,34 @@ impl Town {
         }
     }
 }
+
+impl Town {
+    /// The lane a vehicle at `p` heading `dir` is driving on, and its
+    /// distance along it: the road lane under it, or inside a junction the
+    /// connector it follows (nearest centre line within half a lane whose
+    /// direction agrees). `None` off road or against every lane.
+    pub fn locate(&self, p: DVec2, dir: DVec2) -> Option<(LaneId, f64)> {
+        match self.surface_at(p) {
+            Surface::Lane { lane, .. } => Some((lane, self.lane(lane).line.project(p).s)),
+            Surface::Junction(j) => self
+                .connectors_of(j)
+                .map(|l| (l, self.lane(l).line.project(p)))
+                .filter(|(l, pr)| {
+                    pr.distance <= self.data.lane_width / 2.0
+                        && self.lane(*l).line.direction_at(pr.s).dot(dir) > 0.5
+                })
+                .min_by(|a, b| a.1.distance.total_cmp(&b.1.distance))
+                .map(|(l, pr)| (l, pr.s)),
+            _ => None,
+        }
+    }
+
+    /// Connector lanes of junction `j`.
+    pub fn connectors_of(&self, j: super::JunctionId) -> impl Iterator<Item = LaneId> + '_ {
+        self.data
+            .lanes
+            .iter()
+            .filter(move |l| l.junction() == Some(j))
+            .map(|l| l.id)
+    }
+}
