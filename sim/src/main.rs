@@ -61,15 +61,8 @@ enum Cmd {
     },
     /// Run the world (idle ego or none) and report traffic health; optionally a GIF.
     Run {
-        /// Town name (towns/NAME.ron) or path.
-        #[arg(long, default_value = "Town01")]
-        town: String,
-        /// NPC vehicles.
-        #[arg(long, default_value_t = 100)]
-        vehicles: usize,
-        /// Pedestrians.
-        #[arg(long, default_value_t = 250)]
-        pedestrians: usize,
+        #[command(flatten)]
+        traffic: TrafficArgs,
         /// Simulated seconds.
         #[arg(long, default_value_t = 120.0)]
         seconds: f64,
@@ -91,15 +84,8 @@ enum Cmd {
     },
     /// Frames per second of physics + traffic, without rendering.
     BenchStep {
-        /// Town name (towns/NAME.ron) or path.
-        #[arg(long, default_value = "Town01")]
-        town: String,
-        /// NPC vehicles.
-        #[arg(long, default_value_t = 100)]
-        vehicles: usize,
-        /// Pedestrians.
-        #[arg(long, default_value_t = 250)]
-        pedestrians: usize,
+        #[command(flatten)]
+        traffic: TrafficArgs,
         /// Frames to time.
         #[arg(long, default_value_t = 3000)]
         frames: u64,
@@ -115,6 +101,20 @@ enum Cmd {
         #[command(subcommand)]
         command: TownCmd,
     },
+}
+
+/// A town and how much traffic to put in it.
+#[derive(clap::Args)]
+struct TrafficArgs {
+    /// Town name (towns/NAME.ron) or path.
+    #[arg(long, default_value = "Town01")]
+    town: String,
+    /// NPC vehicles.
+    #[arg(long, default_value_t = 100)]
+    vehicles: usize,
+    /// Pedestrians.
+    #[arg(long, default_value_t = 250)]
+    pedestrians: usize,
 }
 
 #[derive(Subcommand)]
@@ -291,9 +291,12 @@ fn main() -> Result<()> {
             )?;
         }
         Cmd::Run {
-            town,
-            vehicles,
-            pedestrians,
+            traffic:
+                TrafficArgs {
+                    town,
+                    vehicles,
+                    pedestrians,
+                },
             seconds,
             seed,
             ego,
@@ -414,9 +417,12 @@ fn main() -> Result<()> {
             }
         }
         Cmd::BenchStep {
-            town,
-            vehicles,
-            pedestrians,
+            traffic:
+                TrafficArgs {
+                    town,
+                    vehicles,
+                    pedestrians,
+                },
             frames,
             ego,
             no_ego,

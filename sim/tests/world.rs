@@ -253,15 +253,7 @@ fn dense_spawning_has_no_overlaps() {
     let w = world(&t, 100, 250, 5, Some(10));
     let m = w.measurements();
     let e = m.ego.unwrap();
-    let mut boxes: Vec<OrientedBox> = m
-        .vehicles
-        .iter()
-        .map(|v| OrientedBox {
-            centre: v.pos,
-            yaw: v.yaw,
-            half_extents: DVec2::new(v.size.0, v.size.1) / 2.0,
-        })
-        .collect();
+    let mut boxes: Vec<OrientedBox> = m.vehicles.iter().map(|v| v.footprint()).collect();
     boxes.push(OrientedBox {
         centre: e.pos,
         yaw: e.yaw,

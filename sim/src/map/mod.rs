@@ -173,12 +173,7 @@ impl Canvas {
             circle(pm, view, l.pos, (view.k * 1.2) as f32, c);
         }
         let boxed = |pm: &mut Pixmap, a: &crate::world::AgentState, fill: Color| {
-            let b = crate::geom::OrientedBox {
-                centre: a.pos,
-                yaw: a.yaw,
-                half_extents: DVec2::new(a.size.0, a.size.1) / 2.0,
-            };
-            if let Some(path) = polygon(view, &b.corners()) {
+            if let Some(path) = polygon(view, &a.footprint().corners()) {
                 pm.fill_path(
                     &path,
                     &paint(fill),
@@ -447,34 +442,13 @@ fn base(town: &Town, opts: &MapOptions) -> (Pixmap, View) {
         }
         let start = route.line.point_at(0.0);
         let goal = route.line.point_at(route.length());
-        circle(
-            &mut pm,
-            &view,
-            start,
-            (opts.scale * 2.5) as f32,
-            Color::from_rgba8(0, 0, 0, 255),
-        );
-        circle(
-            &mut pm,
-            &view,
-            start,
-            (opts.scale * 1.8) as f32,
-            Color::from_rgba8(255, 255, 255, 255),
-        );
-        circle(
-            &mut pm,
-            &view,
-            goal,
-            (opts.scale * 2.5) as f32,
-            Color::from_rgba8(0, 0, 0, 255),
-        );
-        circle(
-            &mut pm,
-            &view,
-            goal,
-            (opts.scale * 1.8) as f32,
-            rgb(command_color(Command::ReachGoal)),
-        );
+        for (p, fill) in [
+            (start, Color::WHITE),
+            (goal, rgb(command_color(Command::ReachGoal))),
+        ] {
+            circle(&mut pm, &view, p, (opts.scale * 2.5) as f32, Color::BLACK);
+            circle(&mut pm, &view, p, (opts.scale * 1.8) as f32, fill);
+        }
         let mut y = 30.0;
         let fit = ((w as f32 - 20.0) / text::width(caption, 1.0)).clamp(1.0, 2.0);
         text::draw(&mut pm, caption, 10.0, y, fit, Color::BLACK, true);

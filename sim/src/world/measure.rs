@@ -55,6 +55,17 @@ pub struct AgentState {
     pub size: (f64, f64),
 }
 
+impl AgentState {
+    /// The agent's footprint.
+    pub fn footprint(&self) -> crate::geom::OrientedBox {
+        crate::geom::OrientedBox {
+            centre: self.pos,
+            yaw: self.yaw,
+            half_extents: DVec2::new(self.size.0, self.size.1) / 2.0,
+        }
+    }
+}
+
 /// One frame's measurements.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Measurements {

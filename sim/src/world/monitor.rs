@@ -62,15 +62,7 @@ impl Monitor {
         self.last = m.vehicles.iter().map(|v| v.pos).collect();
         r.respawns = world.traffic().vehicles.iter().map(|v| v.respawns).sum();
         // NPC–NPC overlaps, by a sweep along x.
-        let boxes: Vec<OrientedBox> = m
-            .vehicles
-            .iter()
-            .map(|v| OrientedBox {
-                centre: v.pos,
-                yaw: v.yaw,
-                half_extents: DVec2::new(v.size.0, v.size.1) / 2.0,
-            })
-            .collect();
+        let boxes: Vec<OrientedBox> = m.vehicles.iter().map(|v| v.footprint()).collect();
         let mut order: Vec<usize> = (0..boxes.len()).collect();
         order.sort_by(|&a, &b| boxes[a].centre.x.total_cmp(&boxes[b].centre.x));
         let mut now = Vec::new();

@@ -83,6 +83,38 @@ pub struct Vehicle {
     accel: f64,
 }
 
+impl Vehicle {
+    /// A vehicle standing at distance `s` on `lane`.
+    fn new(
+        town: &Town,
+        lane: LaneId,
+        s: f64,
+        size: (f64, f64, f64),
+        body: u8,
+        paint: Rgb,
+        cruise: f64,
+    ) -> Self {
+        let line = &town.lane(lane).line;
+        Self {
+            lane,
+            s,
+            speed: 0.0,
+            cruise,
+            plan: Vec::new(),
+            prev: None,
+            size,
+            body,
+            paint,
+            pos: line.point_at(s),
+            yaw: yaw_of(line.direction_at(s)),
+            moved_at: 0.0,
+            respawns: 0,
+            parked: false,
+            accel: 0.0,
+        }
+    }
+}
+
 /// What NPC vehicles react to besides each other.
 pub struct Obstacles<'a> {
     /// The ego's lane position and length, if it is on a lane.
@@ -176,23 +208,7 @@ impl Traffic {
             );
             let paint = PAINTS[spawn_rng.random_range(0..PAINTS.len())];
             let cruise = 30.0 / 3.6 * spawn_rng.random_range(0.85..1.1);
-            let mut v = Vehicle {
-                lane: p.lane,
-                s: p.s,
-                speed: 0.0,
-                cruise,
-                plan: Vec::new(),
-                prev: None,
-                size,
-                body: body as u8,
-                paint,
-                pos: p.pos,
-                yaw: p.yaw,
-                moved_at: 0.0,
-                respawns: 0,
-                parked: false,
-                accel: 0.0,
-            };
+            let mut v = Vehicle::new(town, p.lane, p.s, size, body as u8, paint, cruise);
             t.extend_plan(town, &mut v);
             t.vehicles.push(v);
         }
@@ -207,24 +223,8 @@ impl Traffic {
         s: f64,
         size: (f64, f64, f64),
     ) -> usize {
-        let line = &town.lane(lane).line;
-        let mut v = Vehicle {
-            lane,
-            s,
-            speed: 0.0,
-            cruise: 0.0,
-            plan: Vec::new(),
-            prev: None,
-            size,
-            body: 1,
-            paint: PAINTS[0],
-            pos: line.point_at(s),
-            yaw: yaw_of(line.direction_at(s)),
-            moved_at: 0.0,
-            respawns: 0,
-            parked: true,
-            accel: 0.0,
-        };
+        let mut v = Vehicle::new(town, lane, s, size, 1, PAINTS[0], 0.0);
+        v.parked = true;
         self.extend_plan(town, &mut v);
         self.vehicles.push(v);
         self.vehicles.len() - 1
