@@ -6,15 +6,19 @@
 //! benchmarks' pose lists ([`suite`]) and bird's-eye maps ([`map`]).
 
 pub mod assets;
+pub mod camera;
 pub mod carla;
+pub mod data_error;
 pub mod fsutil;
 pub mod geom;
 pub mod map;
 pub mod route;
 pub mod suite;
 pub mod town;
+pub mod weather;
 pub mod world;
 
+pub use data_error::DataError;
 pub use geom::OrientedBox;
 pub use route::{Command, Route};
 pub use town::{Surface, Town};

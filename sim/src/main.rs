@@ -10,6 +10,7 @@ use sim::map::{Canvas, MapOptions};
 use sim::route::{corl2017_timeout_s, nocrash_timeout_s, plan_spawns};
 use sim::suite::PoseLists;
 use sim::town::{Style, Town};
+use sim::weather::{self, Weather};
 use sim::world::{Control, FRAME_DT, Monitor, Scenario, WINDOW_S, World};
 use sim::{assets, fsutil};
 use std::sync::Arc;
@@ -96,6 +97,8 @@ enum Cmd {
         #[arg(long)]
         no_ego: bool,
     },
+    /// List the weather presets (weathers/*.ron) with their parameters.
+    Weathers,
     /// Town files: import from CARLA.
     Town {
         #[command(subcommand)]
@@ -464,6 +467,34 @@ fn main() -> Result<()> {
                 wall / frames as f64 * 1000.0,
                 frames as f64 * FRAME_DT / wall
             )?;
+        }
+        Cmd::Weathers => {
+            writeln!(
+                text,
+                "| id | name | sun altitude | sun | clouds | rain | puddles | wet | visibility |\n|---:|---|---:|---:|---:|---:|---:|---:|---:|"
+            )?;
+            for w in Weather::all()? {
+                let mark = if weather::TRAIN.contains(&w.id) {
+                    " (train)"
+                } else if weather::TEST.contains(&w.id) {
+                    " (test)"
+                } else {
+                    ""
+                };
+                writeln!(
+                    text,
+                    "| {} | {}{mark} | {:.1}° | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.0} m |",
+                    w.id,
+                    w.name,
+                    w.sun_altitude_deg,
+                    w.sun_intensity,
+                    w.cloudiness,
+                    w.rain,
+                    w.puddles,
+                    w.wetness,
+                    w.visibility_m
+                )?;
+            }
         }
         Cmd::Routes { suite, town } => {
             let t = load_town(&town)?;

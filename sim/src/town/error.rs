@@ -1,35 +1,9 @@
 //! Errors from loading a town: always say which file, which line and which
 //! field, because a town file is edited by hand and by tools alike.
 
-use std::fmt;
 use std::path::PathBuf;
 
-/// A town file that cannot be used, and where it went wrong.
-#[derive(Debug, thiserror::Error)]
-pub struct TownError {
-    /// The file that was read (or `<memory>` for strings).
-    pub file: PathBuf,
-    /// 1-based line of the offending item, where it can be found.
-    pub line: Option<usize>,
-    /// Path of the offending field, e.g. `lanes[12].successors`.
-    pub field: String,
-    /// What is wrong.
-    pub message: String,
-}
-
-impl fmt::Display for TownError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{}", self.file.display())?;
-        if let Some(line) = self.line {
-            write!(f, ":{line}")?;
-        }
-        if self.field.is_empty() {
-            write!(f, ": {}", self.message)
-        } else {
-            write!(f, ": {}: {}", self.field, self.message)
-        }
-    }
-}
+pub use crate::data_error::DataError as TownError;
 
 /// A validation failure before it knows the file it belongs to.
 #[derive(Debug, Clone, PartialEq)]

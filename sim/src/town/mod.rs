@@ -80,12 +80,7 @@ impl Town {
     /// Reads and validates a town file.
     pub fn load(path: impl AsRef<Path>) -> Result<Self, TownError> {
         let path = path.as_ref();
-        let src = std::fs::read_to_string(path).map_err(|e| TownError {
-            file: path.to_path_buf(),
-            line: None,
-            field: String::new(),
-            message: format!("cannot read: {e}"),
-        })?;
+        let src = std::fs::read_to_string(path).map_err(|e| TownError::unreadable(path, &e))?;
         Self::from_ron(&src, path)
     }
 
@@ -94,12 +89,7 @@ impl Town {
         let file = file.into();
         let data: TownData = ron::Options::default()
             .from_str(src)
-            .map_err(|e| TownError {
-                file: file.clone(),
-                line: Some(e.span.start.line),
-                field: String::new(),
-                message: e.code.to_string(),
-            })?;
+            .map_err(|e| TownError::ron(file.clone(), &e))?;
         Self::from_data(data).map_err(|e| e.into_error(file, Some(src)))
     }
 

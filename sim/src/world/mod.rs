@@ -75,8 +75,8 @@ pub enum WorldError {
         /// Vehicles asked for.
         asked: usize,
     },
-    /// A weather id outside CARLA's 0..14.
-    #[error("weather {0} is not one of CARLA's ids 0..=14")]
+    /// A weather id outside CARLA's presets 1..14.
+    #[error("weather {0} is not one of CARLA's presets 1..=14")]
     Weather(u8),
 }
 
@@ -112,7 +112,7 @@ impl World {
     /// free spawn points, pedestrians on sidewalks.
     pub fn new(scenario: Scenario) -> Result<Self, WorldError> {
         let town = scenario.town.clone();
-        if scenario.weather > 14 {
+        if !(1..=14).contains(&scenario.weather) {
             return Err(WorldError::Weather(scenario.weather));
         }
         let sps = town.spawn_points();
