@@ -12,6 +12,7 @@ pub mod data_error;
 pub mod fsutil;
 pub mod geom;
 pub mod map;
+pub mod render;
 pub mod route;
 pub mod suite;
 pub mod town;

@@ -7,6 +7,7 @@ use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
 use sim::carla::{ImportOptions, PlannerGraph, RouteShape};
 use sim::map::{Canvas, MapOptions};
+use sim::render::Renderer;
 use sim::route::{corl2017_timeout_s, nocrash_timeout_s, plan_spawns};
 use sim::suite::PoseLists;
 use sim::town::{Style, Town};
@@ -96,6 +97,41 @@ enum Cmd {
         /// Run without an ego.
         #[arg(long)]
         no_ego: bool,
+    },
+    /// Render the ego camera (RGB beside the colourised segmentation).
+    Render {
+        /// Town name (towns/NAME.ron) or path.
+        #[arg(long, default_value = "Town01")]
+        town: String,
+        /// Weather id (1..14).
+        #[arg(long, default_value_t = 1)]
+        weather: u8,
+        /// Ego spawn point.
+        #[arg(long, default_value_t = 10)]
+        spawn: usize,
+        /// NPC vehicles and pedestrians around it.
+        #[arg(long, default_value_t = 20)]
+        vehicles: usize,
+        /// Pedestrians.
+        #[arg(long, default_value_t = 50)]
+        pedestrians: usize,
+        /// Seconds of traffic to simulate before the picture.
+        #[arg(long, default_value_t = 5.0)]
+        after: f64,
+        /// All 14 weathers in one picture.
+        #[arg(long)]
+        contact_sheet: bool,
+        /// Output PNG.
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Frames per second of camera rendering (RGB + segmentation + read-back).
+    BenchRender {
+        #[command(flatten)]
+        traffic: TrafficArgs,
+        /// Frames to time.
+        #[arg(long, default_value_t = 300)]
+        frames: u64,
     },
     /// List the weather presets (weathers/*.ron) with their parameters.
     Weathers,
@@ -466,6 +502,137 @@ fn main() -> Result<()> {
                 frames as f64 / wall,
                 wall / frames as f64 * 1000.0,
                 frames as f64 * FRAME_DT / wall
+            )?;
+        }
+        Cmd::Render {
+            town,
+            weather,
+            spawn,
+            vehicles,
+            pedestrians,
+            after,
+            contact_sheet,
+            out,
+        } => {
+            let t = Arc::new(load_town(&town)?);
+            let mut world = World::new(Scenario {
+                town: t.clone(),
+                weather,
+                vehicles,
+                pedestrians,
+                seed: 1,
+                ego: Some(spawn),
+            })?;
+            for _ in 0..(after / FRAME_DT).round() as u64 {
+                world.step(Control {
+                    brake: 1.0,
+                    ..Control::default()
+                });
+            }
+            let mut renderer = Renderer::new()?;
+            let scene = renderer.prepare(&t)?;
+            let weathers: Vec<Weather> = if contact_sheet {
+                Weather::all()?
+            } else {
+                vec![Weather::load_id(
+                    &assets::data_root().join("weathers"),
+                    weather,
+                )?]
+            };
+            let (w, h) = (200u32, 88u32);
+            let cols = if contact_sheet { 2 } else { 1 };
+            let rows = weathers.len().div_ceil(cols) as u32;
+            let (cw, ch) = (2 * w * 2 + 8, h * 2 + 22);
+            let mut sheet = image::RgbImage::from_pixel(
+                cw * cols as u32,
+                ch * rows,
+                image::Rgb([255, 255, 255]),
+            );
+            for (k, wth) in weathers.iter().enumerate() {
+                let img = renderer.render(&scene, &world, wth)?;
+                let rgb = image::RgbImage::from_raw(w, h, img.rgb.clone()).expect("size");
+                let seg = image::RgbImage::from_raw(w, h, img.seg_colors()).expect("size");
+                let (x0, y0) = ((k % cols) as u32 * cw, (k / cols) as u32 * ch);
+                for (i, part) in [rgb, seg].iter().enumerate() {
+                    let big = image::imageops::resize(
+                        part,
+                        w * 2,
+                        h * 2,
+                        image::imageops::FilterType::Nearest,
+                    );
+                    image::imageops::overlay(
+                        &mut sheet,
+                        &big,
+                        (x0 + i as u32 * (w * 2 + 4)) as i64,
+                        (y0 + 20) as i64,
+                    );
+                }
+                sim::map::label(
+                    &mut sheet,
+                    &format!("{} {}", wth.id, wth.name),
+                    x0 + 2,
+                    y0 + 4,
+                );
+            }
+            let mut bytes = Vec::new();
+            sheet.write_to(
+                &mut std::io::Cursor::new(&mut bytes),
+                image::ImageFormat::Png,
+            )?;
+            fsutil::write_atomic(&out, &bytes)?;
+            writeln!(
+                text,
+                "wrote {} ({} weather{}, adapter {})",
+                out.display(),
+                weathers.len(),
+                if weathers.len() > 1 { "s" } else { "" },
+                renderer.adapter()
+            )?;
+        }
+        Cmd::BenchRender {
+            traffic:
+                TrafficArgs {
+                    town,
+                    vehicles,
+                    pedestrians,
+                },
+            frames,
+        } => {
+            let t = Arc::new(load_town(&town)?);
+            let mut world = World::new(Scenario {
+                town: t.clone(),
+                weather: 1,
+                vehicles,
+                pedestrians,
+                seed: 1,
+                ego: Some(10),
+            })?;
+            let mut renderer = Renderer::new()?;
+            let scene = renderer.prepare(&t)?;
+            let weather = Weather::load_id(&assets::data_root().join("weathers"), 1)?;
+            for _ in 0..10 {
+                renderer.render(&scene, &world, &weather)?;
+            }
+            let (mut render_s, mut step_s) = (0.0, 0.0);
+            for _ in 0..frames {
+                let t0 = std::time::Instant::now();
+                world.step(Control {
+                    throttle: 0.3,
+                    ..Control::default()
+                });
+                let t1 = std::time::Instant::now();
+                renderer.render(&scene, &world, &weather)?;
+                step_s += (t1 - t0).as_secs_f64();
+                render_s += t1.elapsed().as_secs_f64();
+            }
+            writeln!(
+                text,
+                "{} dense ({vehicles} vehicles, {pedestrians} pedestrians), one world on {}: camera {:.0} frames/s ({:.2} ms: RGB + segmentation + read-back), world + camera {:.0} frames/s",
+                t.name(),
+                renderer.adapter(),
+                frames as f64 / render_s,
+                render_s / frames as f64 * 1000.0,
+                frames as f64 / (render_s + step_s)
             )?;
         }
         Cmd::Weathers => {

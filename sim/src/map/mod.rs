@@ -499,3 +499,19 @@ fn base(town: &Town, opts: &MapOptions) -> (Pixmap, View) {
     text::draw(&mut pm, town.name(), 10.0, 8.0, 2.0, Color::BLACK, true);
     (pm, view)
 }
+
+/// Writes `text` in black on a white box into an RGB image at (x, y).
+pub fn label(img: &mut image::RgbImage, text: &str, x: u32, y: u32) {
+    let w = (text::width(text, 1.0) as u32 + 4).min(img.width().saturating_sub(x));
+    let Some(mut pm) = Pixmap::new(w.max(1), 12) else {
+        return;
+    };
+    pm.fill(Color::WHITE);
+    text::draw(&mut pm, text, 2.0, 2.0, 1.0, Color::BLACK, false);
+    for py in 0..12.min(img.height().saturating_sub(y)) {
+        for px in 0..w {
+            let p = pm.pixel(px, py).expect("inside the pixmap");
+            img.put_pixel(x + px, y + py, image::Rgb([p.red(), p.green(), p.blue()]));
+        }
+    }
+}
