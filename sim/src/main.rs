@@ -156,6 +156,22 @@ struct TrafficArgs {
     pedestrians: usize,
 }
 
+impl TrafficArgs {
+    /// The town and a world with this traffic, the given seed and ego.
+    fn world(&self, seed: u64, ego: Option<usize>) -> Result<(Arc<Town>, World)> {
+        let town = Arc::new(load_town(&self.town)?);
+        let scenario = Scenario {
+            town: town.clone(),
+            weather: 1,
+            vehicles: self.vehicles,
+            pedestrians: self.pedestrians,
+            seed,
+            ego,
+        };
+        Ok((town, World::new(scenario)?))
+    }
+}
+
 #[derive(Subcommand)]
 enum TownCmd {
     /// Build a town file from a CARLA 0.8.4 planner graph (Town0x.txt).
@@ -330,12 +346,7 @@ fn main() -> Result<()> {
             )?;
         }
         Cmd::Run {
-            traffic:
-                TrafficArgs {
-                    town,
-                    vehicles,
-                    pedestrians,
-                },
+            traffic,
             seconds,
             seed,
             ego,
@@ -343,15 +354,12 @@ fn main() -> Result<()> {
             gif_every,
             gif_scale,
         } => {
-            let t = Arc::new(load_town(&town)?);
-            let mut world = World::new(Scenario {
-                town: t.clone(),
-                weather: 1,
+            let TrafficArgs {
                 vehicles,
                 pedestrians,
-                seed,
-                ego,
-            })?;
+                ..
+            } = traffic;
+            let (t, mut world) = traffic.world(seed, ego)?;
             let frames = (seconds / FRAME_DT).round() as u64;
             let every = ((gif_every / FRAME_DT).round() as u64).max(1);
             let base = gif.as_ref().map(|_| {
@@ -456,26 +464,18 @@ fn main() -> Result<()> {
             }
         }
         Cmd::BenchStep {
-            traffic:
-                TrafficArgs {
-                    town,
-                    vehicles,
-                    pedestrians,
-                },
+            traffic,
             frames,
             ego,
             no_ego,
         } => {
-            let t = Arc::new(load_town(&town)?);
-            let ego = (!no_ego).then_some(ego);
-            let mut world = World::new(Scenario {
-                town: t.clone(),
-                weather: 1,
+            let TrafficArgs {
                 vehicles,
                 pedestrians,
-                seed: 1,
-                ego,
-            })?;
+                ..
+            } = traffic;
+            let ego = (!no_ego).then_some(ego);
+            let (t, mut world) = traffic.world(1, ego)?;
             for _ in 0..50 {
                 world.step(Control {
                     throttle: 0.3,
@@ -589,24 +589,13 @@ fn main() -> Result<()> {
                 renderer.adapter()
             )?;
         }
-        Cmd::BenchRender {
-            traffic:
-                TrafficArgs {
-                    town,
-                    vehicles,
-                    pedestrians,
-                },
-            frames,
-        } => {
-            let t = Arc::new(load_town(&town)?);
-            let mut world = World::new(Scenario {
-                town: t.clone(),
-                weather: 1,
+        Cmd::BenchRender { traffic, frames } => {
+            let TrafficArgs {
                 vehicles,
                 pedestrians,
-                seed: 1,
-                ego: Some(10),
-            })?;
+                ..
+            } = traffic;
+            let (t, mut world) = traffic.world(1, Some(10))?;
             let mut renderer = Renderer::new()?;
             let scene = renderer.prepare(&t)?;
             let weather = Weather::load_id(&assets::data_root().join("weathers"), 1)?;
