@@ -129,9 +129,12 @@ enum Cmd {
     BenchRender {
         #[command(flatten)]
         traffic: TrafficArgs,
-        /// Frames to time.
+        /// Frames to time (per world).
         #[arg(long, default_value_t = 300)]
         frames: u64,
+        /// Worlds rendering at once, each with its own renderer (threads).
+        #[arg(long, default_value_t = 1)]
+        workers: usize,
     },
     /// List the weather presets (weathers/*.ron) with their parameters.
     Weathers,
@@ -589,7 +592,53 @@ fn main() -> Result<()> {
                 renderer.adapter()
             )?;
         }
-        Cmd::BenchRender { traffic, frames } => {
+        Cmd::BenchRender {
+            traffic,
+            frames,
+            workers,
+        } if workers > 1 => {
+            // Several worlds at once: the machine's total camera rate.
+            let started = std::time::Instant::now();
+            let results: Vec<Result<String>> = std::thread::scope(|sc| {
+                let handles: Vec<_> = (0..workers)
+                    .map(|k| {
+                        let traffic = &traffic;
+                        sc.spawn(move || -> Result<String> {
+                            let (t, mut world) = traffic.world(1 + k as u64, Some(10 + k))?;
+                            let mut renderer = Renderer::new()?;
+                            let scene = renderer.prepare(&t)?;
+                            let weather =
+                                Weather::load_id(&assets::data_root().join("weathers"), 1)?;
+                            for _ in 0..frames {
+                                world.step(Control {
+                                    throttle: 0.3,
+                                    ..Control::default()
+                                });
+                                renderer.render(&scene, &world, &weather)?;
+                            }
+                            Ok(renderer.adapter().to_string())
+                        })
+                    })
+                    .collect();
+                handles
+                    .into_iter()
+                    .map(|h| h.join().expect("render worker panicked"))
+                    .collect()
+            });
+            let adapter = results.into_iter().collect::<Result<Vec<_>>>()?.remove(0);
+            let wall = started.elapsed().as_secs_f64();
+            writeln!(
+                text,
+                "{} dense ({} vehicles, {} pedestrians), {workers} worlds on {adapter}: world + camera {:.0} frames/s in all (including start-up and ground maps)",
+                traffic.town,
+                traffic.vehicles,
+                traffic.pedestrians,
+                (workers as u64 * frames) as f64 / wall
+            )?;
+        }
+        Cmd::BenchRender {
+            traffic, frames, ..
+        } => {
             let TrafficArgs {
                 vehicles,
                 pedestrians,
