@@ -51,3 +51,26 @@ pub fn ladder(spawn_points: usize) -> Town {
 
 /// Metres per planner node.
 pub const NODE_M: f64 = 50.0 * 0.1643;
+
+/// A straight road lane at least 150 m long.
+pub fn straight_lane(t: &Town) -> usize {
+    t.lanes()
+        .iter()
+        .find(|l| {
+            matches!(l.kind, sim::town::LaneKind::Road { .. })
+                && l.points.len() == 2
+                && l.length() > 150.0
+        })
+        .unwrap()
+        .id
+}
+
+/// Puts the ego `s` metres along `lane`, facing along it at `speed`.
+pub fn start_on(w: &mut sim::world::World, lane: usize, s: f64, speed: f64) {
+    let line = w.town().lane(lane).line.clone();
+    w.teleport_ego(
+        line.point_at(s),
+        sim::geom::yaw_of(line.direction_at(s)),
+        speed,
+    );
+}

@@ -1,6 +1,8 @@
 //! The camera on the software adapter: segmentation of known views, golden
 //! images, determinism, and weather changing the RGB but not the classes.
 
+mod common;
+
 use std::path::Path;
 use std::sync::Arc;
 
@@ -33,17 +35,8 @@ fn empty_world(t: &Arc<Town>) -> World {
 
 /// The ego on a long straight lane, `s` metres along it.
 fn on_straight(w: &mut World, s: f64) -> usize {
-    let lane = w
-        .town()
-        .lanes()
-        .iter()
-        .find(|l| {
-            matches!(l.kind, LaneKind::Road { .. }) && l.points.len() == 2 && l.length() > 150.0
-        })
-        .unwrap()
-        .id;
-    let line = w.town().lane(lane).line.clone();
-    w.teleport_ego(line.point_at(s), yaw_of(line.direction_at(s)), 0.0);
+    let lane = common::straight_lane(w.town());
+    common::start_on(w, lane, s, 0.0);
     lane
 }
 

@@ -1,6 +1,8 @@
 //! The world: ego dynamics, lights, collisions, footprints, spawning,
 //! traffic health and determinism.
 
+mod common;
+
 use std::hash::{Hash, Hasher};
 use std::sync::Arc;
 
@@ -34,22 +36,6 @@ fn world(
     .unwrap()
 }
 
-/// A straight road lane at least 150 m long.
-fn straight(t: &Town) -> usize {
-    t.lanes()
-        .iter()
-        .find(|l| {
-            matches!(l.kind, LaneKind::Road { .. }) && l.points.len() == 2 && l.length() > 150.0
-        })
-        .unwrap()
-        .id
-}
-
-fn start_on(w: &mut World, lane: usize, s: f64, speed: f64) {
-    let line = w.town().lane(lane).line.clone();
-    w.teleport_ego(line.point_at(s), yaw_of(line.direction_at(s)), speed);
-}
-
 const THROTTLE: Control = Control {
     steer: 0.0,
     throttle: 1.0,
@@ -65,8 +51,8 @@ const BRAKE: Control = Control {
 fn ego_accelerates_and_stops_within_range() {
     let t = town();
     let mut w = world(&t, 0, 0, 1, Some(0));
-    let lane = straight(&t);
-    start_on(&mut w, lane, 5.0, 0.0);
+    let lane = common::straight_lane(&t);
+    common::start_on(&mut w, lane, 5.0, 0.0);
     let mut frames = 0;
     while w.step(THROTTLE).ego.unwrap().speed < 10.0 {
         frames += 1;
@@ -123,8 +109,8 @@ fn lights_cycle_one_approach_at_a_time() {
 fn driving_into_a_parked_car_is_a_vehicle_collision() {
     let t = town();
     let mut w = world(&t, 0, 0, 1, Some(0));
-    let lane = straight(&t);
-    start_on(&mut w, lane, 10.0, 0.0);
+    let lane = common::straight_lane(&t);
+    common::start_on(&mut w, lane, 10.0, 0.0);
     let parked = w.add_parked_vehicle(lane, 45.0);
     let mut hit = false;
     for _ in 0..100 {
@@ -143,11 +129,11 @@ fn driving_into_a_parked_car_is_a_vehicle_collision() {
 fn hitting_a_crossing_pedestrian_is_a_pedestrian_collision_and_stops_it() {
     let t = town();
     let mut w = world(&t, 0, 0, 1, Some(0));
-    let lane = straight(&t);
+    let lane = common::straight_lane(&t);
     let LaneKind::Road { road, .. } = t.lane(lane).kind else {
         unreachable!()
     };
-    start_on(&mut w, lane, 10.0, 8.0);
+    common::start_on(&mut w, lane, 10.0, 8.0);
     let ahead = t.lane(lane).line.point_at(30.0);
     let s_road = Polyline::new(t.roads()[road].centre.clone())
         .project(ahead)
@@ -215,9 +201,9 @@ fn driving_into_a_building_is_an_other_collision() {
 #[test]
 fn lane_change_and_sidewalk_excursion_show_in_the_fractions() {
     let t = town();
-    let lane = straight(&t);
+    let lane = common::straight_lane(&t);
     let mut w = world(&t, 0, 0, 1, Some(0));
-    start_on(&mut w, lane, 10.0, 6.0);
+    common::start_on(&mut w, lane, 10.0, 6.0);
     let mut most = 0.0f64;
     for _ in 0..30 {
         let m = w.step(Control {
@@ -233,7 +219,7 @@ fn lane_change_and_sidewalk_excursion_show_in_the_fractions() {
         "drifting left crosses into the opposite lane: {most}"
     );
     let mut w = world(&t, 0, 0, 1, Some(0));
-    start_on(&mut w, lane, 10.0, 6.0);
+    common::start_on(&mut w, lane, 10.0, 6.0);
     let mut most = 0.0f64;
     for _ in 0..30 {
         let m = w.step(Control {
