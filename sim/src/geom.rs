@@ -149,6 +149,13 @@ impl Polyline {
 
     /// Closest point of the polyline to `p`.
     pub fn project(&self, p: DVec2) -> Projection {
+        self.project_within(p, f64::NEG_INFINITY, f64::INFINITY)
+    }
+
+    /// Closest point to `p` among the segments that overlap `[lo, hi]` along
+    /// the polyline: a route that passes near itself (there and back on a
+    /// two-lane road) is followed where the car is, not where it is nearest.
+    pub fn project_within(&self, p: DVec2, lo: f64, hi: f64) -> Projection {
         let mut best = Projection {
             s: 0.0,
             distance: f64::INFINITY,
@@ -156,6 +163,9 @@ impl Polyline {
             point: self.points.first().copied().unwrap_or(DVec2::ZERO),
         };
         for i in 0..self.points.len().saturating_sub(1) {
+            if self.cum[i + 1] < lo || self.cum[i] > hi {
+                continue;
+            }
             let (a, b) = (self.points[i], self.points[i + 1]);
             let (t, d) = project_on_segment(p, a, b);
             if d < best.distance {

@@ -8,7 +8,12 @@
 pub mod assets;
 pub mod camera;
 pub mod carla;
+pub mod collect;
 pub mod data_error;
+pub mod dataset;
+pub mod driver;
+pub mod episode;
+pub mod expert;
 pub mod fsutil;
 pub mod geom;
 pub mod map;

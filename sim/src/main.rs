@@ -138,6 +138,55 @@ enum Cmd {
     },
     /// List the weather presets (weathers/*.ron) with their parameters.
     Weathers,
+    /// Collect the training set: the expert drives with noise, every frame is recorded.
+    Collect {
+        /// Which set: train (10 h by default) or val (1 h, other seeds).
+        #[arg(long, value_enum, default_value = "train")]
+        split: SplitArg,
+        /// Hours of 10 Hz frames (default: 10 for train, 1 for val).
+        #[arg(long)]
+        hours: Option<f64>,
+        /// Town.
+        #[arg(long, default_value = "Town01")]
+        town: String,
+        /// Weather ids.
+        #[arg(long, value_delimiter = ',', default_values_t = weather::TRAIN)]
+        weathers: Vec<u8>,
+        /// NPC vehicles per episode, MIN..MAX.
+        #[arg(long, default_value = "30..60", value_parser = parse_range::<usize>)]
+        vehicles: (usize, usize),
+        /// Pedestrians per episode, MIN..MAX.
+        #[arg(long, default_value = "50..100", value_parser = parse_range::<usize>)]
+        pedestrians: (usize, usize),
+        /// Episode length in seconds, MIN..MAX.
+        #[arg(long, default_value = "60..300", value_parser = parse_range::<f64>)]
+        episode_seconds: (f64, f64),
+        /// Collection seed.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Output directory (default: data/<split>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Worker threads, each with a world and a renderer (default: one per core).
+        #[arg(long)]
+        workers: Option<usize>,
+    },
+    /// Check, summarise or export a collected dataset.
+    Dataset {
+        #[command(subcommand)]
+        command: DatasetCmd,
+    },
+    /// Drive the rule-based expert on random routes and report how clean it drives.
+    Expert {
+        #[command(flatten)]
+        traffic: TrafficArgs,
+        /// Number of random routes.
+        #[arg(long, default_value_t = 100)]
+        routes: usize,
+        /// Seed of the first route (route k uses seed + k).
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+    },
     /// Town files: import from CARLA.
     Town {
         #[command(subcommand)]
@@ -173,6 +222,65 @@ impl TrafficArgs {
         };
         Ok((town, World::new(scenario)?))
     }
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum SplitArg {
+    Train,
+    Val,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum ExportFormat {
+    /// coiltraine's episode folders of PNGs and JSON.
+    Coil,
+}
+
+#[derive(Subcommand)]
+enum DatasetCmd {
+    /// Check every file and frame; exits non-zero on any damage.
+    Verify {
+        /// Dataset directory.
+        dir: PathBuf,
+    },
+    /// Hours, frames per command and weather, intention and control histograms.
+    Stats {
+        /// Dataset directory.
+        dir: PathBuf,
+        /// Where to draw the histograms (default: DIR/stats.png).
+        #[arg(long)]
+        png: Option<PathBuf>,
+    },
+    /// Write the dataset in another layout.
+    Export {
+        /// Target layout.
+        #[arg(long, value_enum)]
+        format: ExportFormat,
+        /// Dataset directory.
+        dir: PathBuf,
+        /// Output directory.
+        out: PathBuf,
+    },
+}
+
+/// Parses `A..B` (inclusive) or a single value.
+fn parse_range<T: std::str::FromStr + PartialOrd + Copy>(s: &str) -> Result<(T, T), String> {
+    let parse = |x: &str| {
+        x.trim()
+            .parse::<T>()
+            .map_err(|_| format!("{x:?} is not a number"))
+    };
+    let (a, b) = match s.split_once("..") {
+        Some((a, b)) => (parse(a)?, parse(b.trim_start_matches('='))?),
+        None => {
+            let v = parse(s)?;
+            (v, v)
+        }
+    };
+    if a > b {
+        return Err(format!("{s:?}: the minimum is above the maximum"));
+    }
+    Ok((a, b))
 }
 
 #[derive(Subcommand)]
@@ -672,6 +780,198 @@ fn main() -> Result<()> {
                 render_s / frames as f64 * 1000.0,
                 frames as f64 / (render_s + step_s)
             )?;
+        }
+        Cmd::Collect {
+            split,
+            hours,
+            town,
+            weathers,
+            vehicles,
+            pedestrians,
+            episode_seconds,
+            seed,
+            out,
+            workers,
+        } => {
+            let split = match split {
+                SplitArg::Train => sim::collect::Split::Train,
+                SplitArg::Val => sim::collect::Split::Val,
+            };
+            let mut cfg = sim::collect::CollectConfig::paper(split);
+            if let Some(h) = hours {
+                cfg.hours = h;
+            }
+            cfg.town = town;
+            cfg.weathers = weathers;
+            cfg.vehicles = vehicles;
+            cfg.pedestrians = pedestrians;
+            cfg.episode_seconds = episode_seconds;
+            cfg.seed = seed;
+            let out = out.unwrap_or_else(|| {
+                PathBuf::from("data").join(match split {
+                    sim::collect::Split::Train => "train",
+                    sim::collect::Split::Val => "val",
+                })
+            });
+            let workers = workers
+                .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+            let bar = indicatif::ProgressBar::new(cfg.target_frames());
+            bar.set_style(
+                indicatif::ProgressStyle::with_template(
+                    "{spinner} collecting [{bar:36}] {pos}/{len} frames ({msg}) {per_sec} ETA {eta}",
+                )
+                .expect("template")
+                .progress_chars("=> "),
+            );
+            let first = std::sync::atomic::AtomicBool::new(true);
+            let report = sim::collect::collect(&cfg, &out, workers, &|pos, _| {
+                bar.set_position(pos);
+                bar.set_message(format!("{:.2} h", pos as f64 * FRAME_DT / 3600.0));
+                if first.swap(false, std::sync::atomic::Ordering::Relaxed) {
+                    bar.reset_eta();
+                }
+            })
+            .with_context(|| format!("collecting into {}", out.display()))?;
+            bar.finish_and_clear();
+            let t = report.timing;
+            let busy = t.world + t.expert + t.render + t.write;
+            writeln!(
+                text,
+                "{}: {} episodes, {} frames ({:.2} h), {:.1} KB per frame; {} episodes discarded{}",
+                out.display(),
+                report.episodes,
+                report.frames,
+                report.frames as f64 * FRAME_DT / 3600.0,
+                report.bytes as f64 / report.frames.max(1) as f64 / 1000.0,
+                report.discarded,
+                if report.reasons.is_empty() {
+                    String::new()
+                } else {
+                    format!(" ({:?} in this run)", report.reasons)
+                }
+            )?;
+            if report.new_frames > 0 {
+                writeln!(
+                    text,
+                    "this run: {} frames in {:.1} s = {:.0} frames/s with {workers} workers; time per frame: world {:.2} ms, expert {:.2} ms, camera {:.2} ms, encode + write {:.2} ms ({:.0} % camera)",
+                    report.new_frames,
+                    report.wall_s,
+                    report.new_frames as f64 / report.wall_s,
+                    1000.0 * t.world / report.new_frames as f64,
+                    1000.0 * t.expert / report.new_frames as f64,
+                    1000.0 * t.render / report.new_frames as f64,
+                    1000.0 * t.write / report.new_frames as f64,
+                    100.0 * t.render / busy.max(1e-9)
+                )?;
+            }
+        }
+        Cmd::Dataset { command } => match command {
+            DatasetCmd::Verify { dir } => {
+                let files = sim::dataset::episodes(&dir)
+                    .with_context(|| format!("reading {}", dir.display()))?;
+                let bar = progress(files.len() as u64, "episodes");
+                let started = std::time::Instant::now();
+                let r = sim::dataset::verify(&dir, &|_| bar.inc(1))?;
+                bar.finish_and_clear();
+                let secs = started.elapsed().as_secs_f64();
+                if !r.problems.is_empty() {
+                    for p in &r.problems {
+                        eprintln!("error: {p}");
+                    }
+                    bail!(
+                        "{}: {} of {} episode files are damaged",
+                        dir.display(),
+                        r.problems.len(),
+                        r.episodes
+                    );
+                }
+                writeln!(
+                    text,
+                    "{}: {} episodes, {} frames ({:.2} h), all checksums and images good ({:.0} frames/s decoded)",
+                    dir.display(),
+                    r.episodes,
+                    r.frames,
+                    r.frames as f64 * FRAME_DT / 3600.0,
+                    r.frames as f64 / secs
+                )?;
+            }
+            DatasetCmd::Stats { dir, png } => {
+                let s = sim::dataset::stats::gather(&dir)?;
+                text.push_str(&sim::dataset::stats::report(&s));
+                let png = png.unwrap_or_else(|| dir.join("stats.png"));
+                let img = sim::dataset::stats::picture(&s);
+                let mut bytes = Vec::new();
+                img.write_to(
+                    &mut std::io::Cursor::new(&mut bytes),
+                    image::ImageFormat::Png,
+                )?;
+                fsutil::write_atomic(&png, &bytes)
+                    .with_context(|| format!("writing {}", png.display()))?;
+                writeln!(text, "wrote {}", png.display())?;
+            }
+            DatasetCmd::Export {
+                format: ExportFormat::Coil,
+                dir,
+                out,
+            } => {
+                let files = sim::dataset::episodes(&dir)
+                    .with_context(|| format!("reading {}", dir.display()))?;
+                let bar = progress(files.len() as u64, "episodes");
+                let (eps, frames) = sim::dataset::coil::export(&dir, &out, &|_| bar.inc(1))?;
+                bar.finish_and_clear();
+                writeln!(
+                    text,
+                    "wrote {eps} episodes, {frames} frames in coiltraine's layout to {}",
+                    out.display()
+                )?;
+            }
+        },
+        Cmd::Expert {
+            traffic,
+            routes,
+            seed,
+        } => {
+            let town = Arc::new(load_town(&traffic.town)?);
+            let bar = progress(routes as u64, "routes");
+            let out = sim::expert::eval::evaluate(
+                &town,
+                traffic.vehicles,
+                traffic.pedestrians,
+                routes,
+                seed,
+                &|_| bar.inc(1),
+            )?;
+            bar.finish_and_clear();
+            let ok = out.iter().filter(|o| o.success()).count();
+            let km: f64 = out.iter().map(|o| o.length).sum::<f64>() / 1000.0;
+            let hours: f64 = out.iter().map(|o| o.seconds).sum::<f64>() / 3600.0;
+            writeln!(
+                text,
+                "{} with {} vehicles and {} pedestrians: {ok}/{} routes clean to the goal ({:.1} %), {km:.1} km in {:.2} simulated hours",
+                town.name(),
+                traffic.vehicles,
+                traffic.pedestrians,
+                out.len(),
+                100.0 * ok as f64 / out.len().max(1) as f64,
+                hours
+            )?;
+            let mut modes: std::collections::BTreeMap<&str, Vec<usize>> = Default::default();
+            for o in &out {
+                if let Some(f) = o.failure() {
+                    modes.entry(f).or_default().push(o.index);
+                }
+            }
+            for (mode, idx) in modes {
+                writeln!(
+                    text,
+                    "  {mode}: {} (routes {})",
+                    idx.len(),
+                    idx.iter()
+                        .map(|i| i.to_string())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                )?;
+            }
         }
         Cmd::Weathers => {
             writeln!(

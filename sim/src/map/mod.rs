@@ -2,7 +2,7 @@
 //! lots, lanes with their directions, junctions, traffic lights, numbered
 //! spawn points, and optionally a route coloured by its commands.
 
-mod text;
+pub mod text;
 
 use glam::DVec2;
 use tiny_skia::{Color, FillRule, Paint, PathBuilder, Pixmap, Stroke, Transform};

@@ -40,6 +40,9 @@ pub struct Route {
     pub line: Polyline,
     /// Junction crossings: (start, end distance along the route, turn).
     pub crossings: Vec<(f64, f64, Command)>,
+    /// For each crossing, the lane that enters it (whose light governs it);
+    /// `None` when the route starts inside the junction.
+    pub approaches: Vec<Option<LaneId>>,
 }
 
 fn mm(x: f64) -> u64 {
@@ -93,6 +96,7 @@ pub fn plan(town: &Town, from: (LaneId, f64), to: (LaneId, f64)) -> Result<Route
     };
     let mut points: Vec<DVec2> = Vec::new();
     let mut crossings = Vec::new();
+    let mut approaches = Vec::new();
     let mut acc = 0.0;
     for (i, &l) in lanes.iter().enumerate() {
         let line = &town.lane(l).line;
@@ -116,6 +120,7 @@ pub fn plan(town: &Town, from: (LaneId, f64), to: (LaneId, f64)) -> Result<Route
                 Movement::Straight => Command::Straight,
             };
             crossings.push((acc, acc + (s1 - s0), cmd));
+            approaches.push(i.checked_sub(1).map(|k| lanes[k]));
         }
         acc += s1 - s0;
     }
@@ -123,6 +128,7 @@ pub fn plan(town: &Town, from: (LaneId, f64), to: (LaneId, f64)) -> Result<Route
         lanes,
         line: Polyline::new(points),
         crossings,
+        approaches,
     })
 }
 

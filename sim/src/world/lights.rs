@@ -32,6 +32,8 @@ pub struct Lights {
     /// Light of each road lane that approaches a junction.
     by_approach: Vec<Option<usize>>,
     states: Vec<LightState>,
+    /// Scripted scenes: states held regardless of the cycle.
+    held: Vec<Option<LightState>>,
 }
 
 impl Lights {
@@ -56,6 +58,7 @@ impl Lights {
         }
         let mut lights = Self {
             states: vec![LightState::Red; slots.len()],
+            held: vec![None; slots.len()],
             slots,
             by_approach,
         };
@@ -66,16 +69,27 @@ impl Lights {
     /// Sets every light's state for simulated time `t` (seconds).
     pub fn update(&mut self, t: f64) {
         let period = GREEN_S + YELLOW_S;
-        for (state, &(offset, slot, n)) in self.states.iter_mut().zip(&self.slots) {
+        for (i, &(offset, slot, n)) in self.slots.iter().enumerate() {
             let phase = (t + offset).rem_euclid(period * n as f64);
             let start = slot as f64 * period;
-            *state = if phase >= start && phase < start + GREEN_S {
+            self.states[i] = if let Some(h) = self.held[i] {
+                h
+            } else if phase >= start && phase < start + GREEN_S {
                 LightState::Green
             } else if phase >= start + GREEN_S && phase < start + period {
                 LightState::Yellow
             } else {
                 LightState::Red
             };
+        }
+    }
+
+    /// Scripted scenes: holds light `id` at `state` (`None` returns it to
+    /// its cycle) from now on.
+    pub fn hold(&mut self, id: usize, state: Option<LightState>) {
+        self.held[id] = state;
+        if let Some(s) = state {
+            self.states[id] = s;
         }
     }
 

@@ -209,7 +209,16 @@ impl World {
         for k in 0..SUBSTEPS {
             let t = self.time() + dt * (k + 1) as f64;
             self.traffic.advance(&town, dt, t);
-            self.walkers.advance(dt);
+            let mut cars: Vec<(DVec2, DVec2, f64)> = self
+                .traffic
+                .vehicles
+                .iter()
+                .map(|v| (v.pos, dir_of(v.yaw), v.speed))
+                .collect();
+            if let Some(e) = &self.ego {
+                cars.push((e.pos, dir_of(e.yaw), e.car.speed));
+            }
+            self.walkers.advance(dt, &cars);
             self.physics
                 .set_agents(&self.traffic.vehicles, &self.walkers.pedestrians);
             let (speed, yaw_rate) = match &mut self.ego {
@@ -356,6 +365,12 @@ impl World {
         self.physics.add_pedestrian(&self.walkers.pedestrians[i]);
         self.measure(Vec::new());
         i
+    }
+
+    /// Scripted scenes: holds traffic light `id` at `state` (`None`: back to its cycle).
+    pub fn hold_light(&mut self, id: usize, state: Option<LightState>) {
+        self.lights.hold(id, state);
+        self.measure(Vec::new());
     }
 
     /// Simulated time, s.

@@ -14,6 +14,15 @@ use crate::town::{Rgb, RoadId, Town};
 pub const JAYWALK_EVERY_S: f64 = 120.0;
 /// Chance to cross the road (instead of turning back) at a sidewalk's end.
 pub const CROSS_AT_END: f64 = 0.4;
+/// A pedestrian steps onto the road only if no car would reach it within
+/// this many seconds…
+pub const GAP_S: f64 = 5.0;
+/// …and none is nearer than this, m. Gap acceptance is what keeps CARLA's
+/// autopilot from being hit all the time; it also means the expert sees
+/// people on the road ahead rather than under its bumper.
+pub const GAP_M: f64 = 10.0;
+/// Closing speed assumed for a car that points at a crossing, m/s.
+pub const GAP_PULL_AWAY: f64 = 4.0;
 /// Radius of a pedestrian's body, m.
 pub const RADIUS: f64 = 0.3;
 
@@ -190,8 +199,27 @@ impl Walkers {
         self.pedestrians.len() - 1
     }
 
-    /// Walks everyone for `dt` seconds.
-    pub fn advance(&mut self, dt: f64) {
+    /// Walks everyone for `dt` seconds; `cars` are the position, heading
+    /// (unit) and speed of every vehicle, which crossings give way to.
+    pub fn advance(&mut self, dt: f64, cars: &[(DVec2, DVec2, f64)]) {
+        let gap = |pos: DVec2| {
+            cars.iter().all(|&(c, heading, speed)| {
+                let d = pos - c;
+                let dist = d.length();
+                let towards = if dist > 0.0 {
+                    heading.dot(d) / dist
+                } else {
+                    1.0
+                };
+                // A car pointing at the crossing may pull away any moment.
+                let closing = if towards > 0.5 {
+                    (speed * towards).max(GAP_PULL_AWAY)
+                } else {
+                    speed * towards
+                };
+                dist >= GAP_M && (closing <= 0.0 || dist / closing > GAP_S)
+            })
+        };
         let mut peds = std::mem::take(&mut self.pedestrians);
         for p in &mut peds {
             match p.gait {
@@ -211,10 +239,10 @@ impl Walkers {
                     if p.s <= lo || p.s >= hi {
                         p.s = p.s.clamp(lo, hi);
                         p.dir = -p.dir;
-                        if self.rng.random_bool(CROSS_AT_END) {
+                        if self.rng.random_bool(CROSS_AT_END) && gap(p.pos) {
                             p.gait = Gait::Cross { t: 0.0 };
                         }
-                    } else if self.rng.random_bool((dt / JAYWALK_EVERY_S).min(1.0)) {
+                    } else if self.rng.random_bool((dt / JAYWALK_EVERY_S).min(1.0)) && gap(p.pos) {
                         p.gait = Gait::Cross { t: 0.0 };
                     }
                 }

@@ -18,6 +18,10 @@ pub enum Purpose {
     PedestrianWalk = 4,
     /// Traffic-light phase offsets.
     Lights = 5,
+    /// The collector's noise injection: which episodes, when, how strong.
+    Noise = 6,
+    /// The collector's episode plan: weather, traffic, start, goal, length.
+    Episode = 7,
 }
 
 /// The stream for `purpose` in a scenario with `seed`.

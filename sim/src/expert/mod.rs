@@ -1,0 +1,18 @@
+//! The rule-based expert of CARLA 0.8.4's data collector, on our world:
+//! waypoints along the planned route, the stop intentions, the speed and
+//! steering controller, and the noise the collector injects.
+//!
+//! The constants are the original's (`command_follower.py`); where our
+//! geometry is exact and CARLA's was read off pixel maps, the rule is kept
+//! and its input taken from the town (each rule's doc says how).
+
+mod controller;
+pub mod eval;
+mod intentions;
+mod noise;
+mod waypoints;
+
+pub use controller::{Expert, TARGET_SPEED_KMH, THROTTLE_MAX};
+pub use intentions::{Intentions, intentions};
+pub use noise::{EpisodeNoise, NoiseKind, Noiser};
+pub use waypoints::{Waypoints, waypoints};

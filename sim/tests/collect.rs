@@ -1,0 +1,224 @@
+//! The collector and the dataset tools, run as a user runs them: collect,
+//! verify, stats, export, a damaged file, and a collection killed mid-way.
+
+use std::path::Path;
+use std::process::Command;
+
+use sim::dataset::{self, EpisodeReader, stats};
+
+fn sim(args: &[&str]) -> (bool, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_sim"))
+        .args(args)
+        .env("LP_NUM_THREADS", "1")
+        .output()
+        .unwrap();
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn collect_args<'a>(out: &'a str, hours: &'a str) -> Vec<&'a str> {
+    vec![
+        "collect",
+        "--hours",
+        hours,
+        "--episode-seconds",
+        "25..50",
+        "--vehicles",
+        "30..40",
+        "--pedestrians",
+        "50..60",
+        "--seed",
+        "3",
+        "--workers",
+        "2",
+        "--out",
+        out,
+    ]
+}
+
+fn frames_and_bytes(dir: &Path) -> (usize, Vec<(u64, Vec<u8>)>) {
+    let eps = dataset::episodes(dir).unwrap();
+    let mut frames = 0;
+    let mut bytes = Vec::new();
+    for (k, p) in eps {
+        frames += EpisodeReader::open(&p).unwrap().len();
+        bytes.push((k, std::fs::read(&p).unwrap()));
+    }
+    (frames, bytes)
+}
+
+#[test]
+fn collect_verify_stats_export() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("train");
+    let out_s = out.to_str().unwrap();
+    let (ok, stdout, err) = sim(&collect_args(out_s, "0.1"));
+    assert!(ok, "{err}");
+    assert!(stdout.contains("frames/s"), "{stdout}");
+
+    // Every file and frame checks out, and there are 0.1 h of frames.
+    let (ok, stdout, err) = sim(&["dataset", "verify", out_s]);
+    assert!(ok, "{err}");
+    assert!(stdout.contains("all checksums and images good"), "{stdout}");
+    let s = stats::gather(&out).unwrap();
+    assert!(s.frames >= 3600, "{} frames", s.frames);
+    // All four driving commands, and intentions that are not all 1.
+    for code in [2u8, 3, 4, 5] {
+        assert!(
+            s.commands.get(&code).copied().unwrap_or(0) > 0,
+            "no command {code}: {:?}",
+            s.commands
+        );
+    }
+    for (k, name) in ["traffic light", "vehicle"].iter().enumerate() {
+        let below = s.frames - s.intentions[k][stats::BINS];
+        assert!(below > 0, "{name} intention is always 1");
+    }
+    assert!(s.weathers.keys().all(|w| sim::weather::TRAIN.contains(w)));
+
+    // Compact: ≤ 25 KB per frame.
+    let bytes: u64 = dataset::episodes(&out)
+        .unwrap()
+        .iter()
+        .map(|(_, p)| std::fs::metadata(p).unwrap().len())
+        .sum();
+    assert!(
+        bytes / (s.frames as u64) < 25_000,
+        "{} bytes per frame",
+        bytes / s.frames as u64
+    );
+
+    let (ok, stdout, err) = sim(&["dataset", "stats", out_s]);
+    assert!(ok, "{err}");
+    assert!(
+        stdout.contains("LEFT") && stdout.contains("RIGHT") && stdout.contains("STRAIGHT"),
+        "{stdout}"
+    );
+    assert!(out.join("stats.png").exists());
+
+    // coiltraine's layout, with the original key names.
+    let first = dataset::episodes(&out).unwrap()[0].clone();
+    let one = tmp.path().join("one");
+    std::fs::create_dir_all(&one).unwrap();
+    std::fs::copy(&first.1, one.join(first.1.file_name().unwrap())).unwrap();
+    let coil = tmp.path().join("coil");
+    let (ok, _, err) = sim(&[
+        "dataset",
+        "export",
+        "--format",
+        "coil",
+        one.to_str().unwrap(),
+        coil.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    let ep = coil.join(format!("episode_{:05}", first.0));
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(ep.join("measurements_00010.json")).unwrap())
+            .unwrap();
+    for key in [
+        "steer",
+        "throttle",
+        "brake",
+        "directions",
+        "stop_traffic_lights",
+        "stop_vehicle",
+        "stop_pedestrian",
+        "steer_noise",
+    ] {
+        assert!(m.get(key).is_some(), "no {key} in {m}");
+    }
+    assert!(m["playerMeasurements"].get("forwardSpeed").is_some());
+    let seg = image::open(ep.join("SemanticSeg_00010.png")).unwrap();
+    assert_eq!(seg.color(), image::ColorType::L8);
+    assert_eq!((seg.width(), seg.height()), (200, 88));
+    let rgb = image::open(ep.join("CentralRGB_00010.png")).unwrap();
+    assert_eq!(rgb.color(), image::ColorType::Rgb8);
+    assert!(ep.join("metadata.json").exists());
+}
+
+#[test]
+fn a_truncated_episode_fails_verify_with_its_name_and_place() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("d");
+    let (ok, _, err) = sim(&collect_args(out.to_str().unwrap(), "0.005"));
+    assert!(ok, "{err}");
+    let (_, path) = dataset::episodes(&out).unwrap().remove(0);
+    let len = std::fs::metadata(&path).unwrap().len();
+    let f = std::fs::OpenOptions::new().write(true).open(&path).unwrap();
+    f.set_len(len / 2).unwrap();
+    let (ok, _, err) = sim(&["dataset", "verify", out.to_str().unwrap()]);
+    assert!(!ok, "verify passed a truncated file");
+    let name = path.file_name().unwrap().to_str().unwrap();
+    assert!(err.contains(name) && err.contains("truncated"), "{err}");
+    assert!(
+        err.contains("declares") || err.contains("stray bytes"),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_killed_collection_resumes_to_the_same_dataset() {
+    let tmp = tempfile::tempdir().unwrap();
+    let whole = tmp.path().join("whole");
+    let killed = tmp.path().join("killed");
+    let (ok, _, err) = sim(&collect_args(whole.to_str().unwrap(), "0.03"));
+    assert!(ok, "{err}");
+
+    // Kill the second collection once it has written its first episode.
+    let mut child = Command::new(env!("CARGO_BIN_EXE_sim"))
+        .args(collect_args(killed.to_str().unwrap(), "0.03"))
+        .env("LP_NUM_THREADS", "1")
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let started = std::time::Instant::now();
+    loop {
+        let written = killed.exists() && !dataset::episodes(&killed).unwrap().is_empty();
+        if written || started.elapsed().as_secs() > 300 {
+            break;
+        }
+        if let Some(status) = child.try_wait().unwrap() {
+            panic!("collection finished ({status}) before it could be killed");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(
+        !killed.join("summary.ron").exists(),
+        "it was killed before finishing"
+    );
+
+    // Run again with the same command: it resumes and ends where the whole run did.
+    let (ok, _, err) = sim(&collect_args(killed.to_str().unwrap(), "0.03"));
+    assert!(ok, "{err}");
+    let (fa, ba) = frames_and_bytes(&whole);
+    let (fb, bb) = frames_and_bytes(&killed);
+    assert!(fa >= 1080);
+    assert_eq!(fa, fb, "frame counts differ");
+    assert!(ba == bb, "episode files differ");
+    assert_eq!(
+        std::fs::read_to_string(whole.join("summary.ron")).unwrap(),
+        std::fs::read_to_string(killed.join("summary.ron")).unwrap()
+    );
+    // And a third run has nothing left to do.
+    let (ok, stdout, err) = sim(&collect_args(killed.to_str().unwrap(), "0.03"));
+    assert!(ok, "{err}");
+    assert!(!stdout.contains("this run:"), "{stdout}");
+}
+
+#[test]
+fn other_settings_in_the_same_directory_are_refused() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("d");
+    std::fs::create_dir_all(&out).unwrap();
+    let cfg = sim::collect::CollectConfig::paper(sim::collect::Split::Train);
+    std::fs::write(out.join("collection.ron"), ron::to_string(&cfg).unwrap()).unwrap();
+    let (ok, _, err) = sim(&collect_args(out.to_str().unwrap(), "0.01"));
+    assert!(!ok);
+    assert!(err.contains("other settings"), "{err}");
+}

@@ -1,0 +1,262 @@
+//! The expert's stop intentions on scripted scenes in Town01, its
+//! controller, and its noise injection.
+
+use std::sync::Arc;
+
+use sim::driver::Driver;
+use sim::expert::{Expert, Intentions, intentions, waypoints};
+use sim::route::{Route, plan};
+use sim::town::{LaneKind, Town};
+use sim::world::{Control, LightState, Scenario, World};
+
+fn town() -> Arc<Town> {
+    Arc::new(Town::load(sim::assets::town_path("Town01")).unwrap())
+}
+
+fn empty_world(t: &Arc<Town>) -> World {
+    World::new(Scenario {
+        town: t.clone(),
+        weather: 1,
+        vehicles: 0,
+        pedestrians: 0,
+        seed: 7,
+        ego: Some(0),
+    })
+    .unwrap()
+}
+
+/// A lit approach lane at least 60 m long, the light on it, and a route
+/// from `back` metres before its stop line through the junction.
+fn lit_approach(t: &Town, back: f64) -> (usize, usize, f64, Route) {
+    let light = t
+        .lights()
+        .iter()
+        .find(|l| t.lane(l.approach).length() > 60.0)
+        .expect("Town01 has long lit approaches");
+    let lane = light.approach;
+    let len = t.lane(lane).length();
+    let connector = t.lane(lane).successors[0];
+    let after = t.lane(connector).successors[0];
+    let route = plan(t, (lane, len - back), (after, 15.0)).unwrap();
+    (light.id, lane, len - back, route)
+}
+
+fn place(w: &mut World, lane: usize, s: f64, speed: f64) {
+    let line = w.town().lane(lane).line.clone();
+    w.teleport_ego(
+        line.point_at(s),
+        sim::geom::yaw_of(line.direction_at(s)),
+        speed,
+    );
+}
+
+fn intent(w: &World, route: &Route) -> Intentions {
+    let e = w.measurements().ego.unwrap();
+    let progress = route.line.project(e.pos).s;
+    let wp = waypoints(w, route, progress);
+    intentions(w, route, progress, &wp)
+}
+
+#[test]
+fn red_light_ahead_ramps_then_stops() {
+    let t = town();
+    let mut w = empty_world(&t);
+    let (light, lane, s, route) = lit_approach(&t, 20.0);
+    place(&mut w, lane, s, 0.0);
+    w.hold_light(light, Some(LightState::Red));
+    let i = intent(&w, &route);
+    // Front bumper 20 − 2.25 m before the line: (d + 2) / 40.
+    assert!(
+        (i.traffic_light - (17.75 + 2.0) / 40.0).abs() < 0.02,
+        "{i:?}"
+    );
+    assert_eq!((i.vehicle, i.pedestrian), (1.0, 1.0));
+    // In the stop zone: stop now.
+    let (_, _, s, route) = lit_approach(&t, 4.0);
+    place(&mut w, lane, s, 0.0);
+    assert_eq!(intent(&w, &route).traffic_light, 0.0);
+    // Far away: no reason yet.
+    let (_, _, s, route) = lit_approach(&t, 55.0);
+    place(&mut w, lane, s, 0.0);
+    assert_eq!(intent(&w, &route).traffic_light, 1.0);
+}
+
+#[test]
+fn green_light_and_other_approaches_do_not_stop() {
+    let t = town();
+    let mut w = empty_world(&t);
+    let (light, lane, s, route) = lit_approach(&t, 15.0);
+    place(&mut w, lane, s, 0.0);
+    w.hold_light(light, Some(LightState::Green));
+    // Every other light of the junction red: they are not ours.
+    let j = t.lights()[light].junction;
+    for other in t
+        .lights_of(j)
+        .map(|l| l.id)
+        .filter(|&id| id != light)
+        .collect::<Vec<_>>()
+    {
+        w.hold_light(other, Some(LightState::Red));
+    }
+    assert_eq!(intent(&w, &route).traffic_light, 1.0);
+    // Ours red: now it counts.
+    w.hold_light(light, Some(LightState::Red));
+    assert!(intent(&w, &route).traffic_light < 1.0);
+}
+
+#[test]
+fn yellow_too_close_to_stop_is_driven_through() {
+    let t = town();
+    let mut w = empty_world(&t);
+    let (light, lane, s, route) = lit_approach(&t, 8.0);
+    w.hold_light(light, Some(LightState::Yellow));
+    // At 10 m/s the car needs 14 m at 3.5 m/s²: go.
+    place(&mut w, lane, s, 10.0);
+    assert_eq!(intent(&w, &route).traffic_light, 1.0);
+    // Standing still it stops.
+    place(&mut w, lane, s, 0.0);
+    assert!(intent(&w, &route).traffic_light < 1.0);
+}
+
+#[test]
+fn stopped_car_ahead() {
+    let t = town();
+    let mut w = empty_world(&t);
+    let lane = t
+        .lanes()
+        .iter()
+        .find(|l| {
+            matches!(l.kind, LaneKind::Road { .. }) && l.points.len() == 2 && l.length() > 80.0
+        })
+        .unwrap()
+        .id;
+    let route = plan(&t, (lane, 5.0), (lane, 75.0)).unwrap();
+    w.add_parked_vehicle(lane, 50.0);
+    place(&mut w, lane, 5.0, 0.0);
+    assert_eq!(intent(&w, &route).vehicle, 1.0, "45 m ahead: no reason yet");
+    for (at, want) in [(25.0, 25.0 / 30.0), (32.0, 18.0 / 30.0), (44.0, 0.0)] {
+        place(&mut w, lane, at, 0.0);
+        let v = intent(&w, &route).vehicle;
+        assert!(
+            (v - want).abs() < 0.02,
+            "{} m ahead: want {want}, got {v}",
+            50.0 - at
+        );
+    }
+    // Behind the ego it does not count.
+    place(&mut w, lane, 60.0, 0.0);
+    assert_eq!(intent(&w, &route).vehicle, 1.0);
+}
+
+#[test]
+fn pedestrian_stepping_onto_the_road_ahead() {
+    let t = town();
+    let mut w = empty_world(&t);
+    let road = t
+        .roads()
+        .iter()
+        .find(|r| r.centre.len() == 2 && r.centre[0].distance(r.centre[1]) > 100.0)
+        .unwrap();
+    let lane = road.forward;
+    let route = plan(&t, (lane, 5.0), (lane, 95.0)).unwrap();
+    place(&mut w, lane, 20.0, 0.0);
+    // On its sidewalk, beside the road: no reason to stop.
+    let along = |s: f64| t.lane(lane).line.project(road.centre[0]).s + s;
+    let p = w.add_crossing_pedestrian(road.id, along(30.0), -1.0);
+    assert_eq!(intent(&w, &route).pedestrian, 1.0, "still on the sidewalk");
+    // Let them walk onto the lane (the ego is held by its brakes).
+    let mut seen = 1.0f64;
+    for _ in 0..60 {
+        w.step(Control {
+            brake: 1.0,
+            ..Control::default()
+        });
+        let ped = w.measurements().pedestrians[p];
+        if t.surface_at(ped.pos).is_road() {
+            seen = seen.min(intent(&w, &route).pedestrian);
+        }
+    }
+    assert_eq!(seen, 0.0, "a person on the road 10 m ahead means stop");
+}
+
+#[test]
+fn expert_drives_a_route_and_stops_for_a_red_light() {
+    let t = town();
+    let mut w = empty_world(&t);
+    let (light, lane, s, route) = lit_approach(&t, 50.0);
+    place(&mut w, lane, s, 0.0);
+    w.hold_light(light, Some(LightState::Red));
+    let mut expert = Expert::default();
+    for _ in 0..300 {
+        let e = w.measurements().ego.unwrap();
+        let progress = route.line.project(e.pos).s;
+        let wp = waypoints(&w, &route, progress);
+        let obs = sim::driver::Observation {
+            speed: e.speed,
+            camera: None,
+            intentions: intentions(&w, &route, progress, &wp),
+            waypoints: wp,
+            world: &w,
+        };
+        let c = expert.act(&obs, route.command_at(progress));
+        w.step(c);
+    }
+    let e = w.measurements().ego.unwrap();
+    let progress = route.line.project(e.pos).s;
+    let gap = route.crossings[0].0 - (progress + 2.25);
+    assert!(e.speed < 0.05, "stopped, speed {}", e.speed);
+    assert!(
+        (0.0..5.0).contains(&gap),
+        "stopped {gap:.2} m before the line"
+    );
+    assert!(e.otherlane < 0.01 && e.offroad < 0.01);
+}
+
+#[test]
+fn pedals_follow_the_original_pid() {
+    // 2 km/h under target: throttle 1.3 · 0.27 · 2.
+    let (t, b) = Expert::pedals(36.0, 34.0);
+    assert!((t - 0.702).abs() < 1e-9 && b == 0.0);
+    // Far over target: full brake, no throttle.
+    assert_eq!(Expert::pedals(0.0, 36.0), (0.0, 1.0));
+    // Throttle cap.
+    assert_eq!(Expert::pedals(36.0, 0.0).0, 0.75);
+    // Speed targets by bend sharpness.
+    assert_eq!(Expert::target_speed(0.05, 1.0), 36.0);
+    assert_eq!(Expert::target_speed(0.3, 1.0), 20.0);
+    assert_eq!(Expert::target_speed(0.8, 0.5), 7.5);
+}
+
+#[test]
+fn noise_hits_about_a_fifth_of_episodes_each_way() {
+    use sim::expert::EpisodeNoise;
+    use sim::world::{Purpose, stream};
+    let (mut lat, mut lon) = (0, 0);
+    for seed in 0..2000u64 {
+        let n = EpisodeNoise::new(stream(seed, Purpose::Noise));
+        let (a, b) = n.kinds();
+        lat += a as usize;
+        lon += b as usize;
+    }
+    // randint(0, 101) < 20: 20 / 102.
+    for k in [lat, lon] {
+        assert!((330..460).contains(&k), "{k} of 2000");
+    }
+    // A noisy episode perturbs the control within a minute, and not always.
+    let seed = (0..200u64)
+        .find(|&s| EpisodeNoise::new(stream(s, Purpose::Noise)).kinds().0)
+        .unwrap();
+    let mut n = EpisodeNoise::new(stream(seed, Purpose::Noise));
+    let c = Control {
+        steer: 0.0,
+        throttle: 0.5,
+        brake: 0.0,
+    };
+    let changed = (0..600)
+        .filter(|i| n.apply(c, *i as f64 * 0.1, 30.0).steer != 0.0)
+        .count();
+    assert!(
+        changed > 0 && changed < 600,
+        "{changed} of 600 frames noisy"
+    );
+}
