@@ -306,7 +306,8 @@ pub fn collect(
         || cfg.vehicles.0 > cfg.vehicles.1
         || cfg.pedestrians.0 > cfg.pedestrians.1
         || !(cfg.episode_seconds.0 > 0.0 && cfg.episode_seconds.0 <= cfg.episode_seconds.1)
-        || cfg.hours.is_nan() || cfg.hours <= 0.0
+        || cfg.hours.is_nan()
+        || cfg.hours <= 0.0
     {
         return Err(CollectError::Config(format!(
             "invalid collection settings: {cfg:?}"
@@ -381,67 +382,64 @@ pub fn collect(
     let started = Instant::now();
     progress(already.min(cfg.target_frames()), cfg.target_frames());
 
-    let results: Vec<Result<WorkerReport, CollectError>> =
-        std::thread::scope(|sc| {
-            let handles: Vec<_> = (0..workers.max(1))
-                .map(|_| {
-                    let (town, weathers, shared, live) = (&town, &weathers, &shared, &live);
-                    sc.spawn(
-                        move || -> Result<WorkerReport, CollectError> {
-                            let mut renderer = Renderer::new()?;
-                            let scene = renderer.prepare(town)?;
-                            let mut timing = Timing::default();
-                            let mut reasons = BTreeMap::new();
-                            let mut written = 0;
-                            loop {
-                                let Some(k) = shared.lock().unwrap().take() else {
-                                    break;
-                                };
-                                let plan = plan_episode(cfg, town, k);
-                                let outcome = run_episode(
-                                    &plan,
-                                    town,
-                                    dir,
-                                    &mut renderer,
-                                    &scene,
-                                    &weathers[&plan.weather],
-                                    &mut timing,
-                                    &|| shared.lock().unwrap().cutoff.is_some_and(|c| k > c),
-                                    &|n| {
-                                        live.fetch_add(n, Ordering::Relaxed);
-                                        let s = shared.lock().unwrap();
-                                        let kept: u64 = s.done.values().flatten().sum();
-                                        progress(
-                                            (kept + live.load(Ordering::Relaxed)).min(s.target),
-                                            s.target,
-                                        );
-                                    },
-                                )?;
-                                let mut s = shared.lock().unwrap();
-                                match &outcome {
-                                    Outcome::Kept(n) => {
-                                        s.done.insert(k, Some(*n));
-                                        written += n;
-                                    }
-                                    Outcome::Discarded(why) => {
-                                        *reasons.entry(why.clone()).or_default() += 1;
-                                        s.done.insert(k, None);
-                                    }
-                                    Outcome::Abandoned => {}
-                                }
-                                s.update();
-                                live.store(0, Ordering::Relaxed);
+    let results: Vec<Result<WorkerReport, CollectError>> = std::thread::scope(|sc| {
+        let handles: Vec<_> = (0..workers.max(1))
+            .map(|_| {
+                let (town, weathers, shared, live) = (&town, &weathers, &shared, &live);
+                sc.spawn(move || -> Result<WorkerReport, CollectError> {
+                    let mut renderer = Renderer::new()?;
+                    let scene = renderer.prepare(town)?;
+                    let mut timing = Timing::default();
+                    let mut reasons = BTreeMap::new();
+                    let mut written = 0;
+                    loop {
+                        let Some(k) = shared.lock().unwrap().take() else {
+                            break;
+                        };
+                        let plan = plan_episode(cfg, town, k);
+                        let outcome = run_episode(
+                            &plan,
+                            town,
+                            dir,
+                            &mut renderer,
+                            &scene,
+                            &weathers[&plan.weather],
+                            &mut timing,
+                            &|| shared.lock().unwrap().cutoff.is_some_and(|c| k > c),
+                            &|n| {
+                                live.fetch_add(n, Ordering::Relaxed);
+                                let s = shared.lock().unwrap();
+                                let kept: u64 = s.done.values().flatten().sum();
+                                progress(
+                                    (kept + live.load(Ordering::Relaxed)).min(s.target),
+                                    s.target,
+                                );
+                            },
+                        )?;
+                        let mut s = shared.lock().unwrap();
+                        match &outcome {
+                            Outcome::Kept(n) => {
+                                s.done.insert(k, Some(*n));
+                                written += n;
                             }
-                            Ok((timing, reasons, written))
-                        },
-                    )
+                            Outcome::Discarded(why) => {
+                                *reasons.entry(why.clone()).or_default() += 1;
+                                s.done.insert(k, None);
+                            }
+                            Outcome::Abandoned => {}
+                        }
+                        s.update();
+                        live.store(0, Ordering::Relaxed);
+                    }
+                    Ok((timing, reasons, written))
                 })
-                .collect();
-            handles
-                .into_iter()
-                .map(|h| h.join().expect("collector worker panicked"))
-                .collect()
-        });
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().expect("collector worker panicked"))
+            .collect()
+    });
     let mut report = CollectReport {
         wall_s: started.elapsed().as_secs_f64(),
         ..CollectReport::default()

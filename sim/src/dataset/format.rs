@@ -239,7 +239,15 @@ fn sub_filter(rgb: &[u8]) -> Vec<u8> {
 }
 
 fn sub_unfilter(buf: &mut [u8]) {
-    for i in 3..buf.len() {
-        buf[i] = buf[i].wrapping_add(buf[i - 3]);
+    // Three running sums, one per channel: independent chains the CPU can
+    // overlap, where a byte-by-byte loop waits on each previous byte.
+    let (mut r, mut g, mut b) = (0u8, 0u8, 0u8);
+    for px in buf.chunks_exact_mut(3) {
+        r = r.wrapping_add(px[0]);
+        g = g.wrapping_add(px[1]);
+        b = b.wrapping_add(px[2]);
+        px[0] = r;
+        px[1] = g;
+        px[2] = b;
     }
 }
