@@ -5,7 +5,7 @@ use std::io::{BufWriter, Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
 use super::format::{
-    EpisodeMeta, FOOTER, Frame, FrameError, MAGIC, TRAILER, VERSION, decode, encode,
+    EpisodeMeta, FOOTER, Frame, FrameError, MAGIC, TRAILER, VERSION, decode, encode_with,
 };
 
 /// What is wrong with an episode file.
@@ -59,6 +59,7 @@ pub struct EpisodeWriter {
     at: u64,
     meta: EpisodeMeta,
     scratch: Vec<u8>,
+    zstd: zstd::bulk::Compressor<'static>,
 }
 
 impl EpisodeWriter {
@@ -74,6 +75,7 @@ impl EpisodeWriter {
             at: 0,
             meta,
             scratch: Vec::new(),
+            zstd: zstd::bulk::Compressor::new(super::format::ZSTD_LEVEL).map_err(io(path))?,
         };
         let mut head = Vec::with_capacity(12);
         head.extend_from_slice(MAGIC);
@@ -97,7 +99,7 @@ impl EpisodeWriter {
     /// Appends one frame; returns its encoded size in bytes.
     pub fn push(&mut self, frame: &Frame) -> Result<usize, FileError> {
         let mut payload = std::mem::take(&mut self.scratch);
-        encode(frame, &mut payload);
+        encode_with(&mut self.zstd, frame, &mut payload);
         self.offsets.push(self.at);
         let mut head = [0u8; 8];
         head[..4].copy_from_slice(&(payload.len() as u32).to_le_bytes());

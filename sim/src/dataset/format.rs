@@ -32,7 +32,7 @@ pub const VERSION: u32 = 1;
 pub const EXTENSION: &str = "sam";
 /// zstd level: level 1 compresses these images within a few per cent of
 /// level 3 at twice the speed.
-const ZSTD_LEVEL: i32 = 1;
+pub const ZSTD_LEVEL: i32 = 1;
 /// Bytes of a frame's fixed scalar part.
 pub const SCALARS_LEN: usize = 4 * 16 + 1;
 
@@ -122,8 +122,16 @@ fn put(out: &mut Vec<u8>, x: f64) {
     out.extend_from_slice(&(x as f32).to_le_bytes());
 }
 
-/// Encodes `frame`'s payload (scalars and compressed images).
+/// Encodes `frame`'s payload (scalars and compressed images) with a fresh
+/// compressor; writers keep one with [`encode_with`].
 pub fn encode(frame: &Frame, out: &mut Vec<u8>) {
+    let mut z = zstd::bulk::Compressor::new(ZSTD_LEVEL).expect("zstd level 1 exists");
+    encode_with(&mut z, frame, out);
+}
+
+/// Encodes `frame`'s payload with `z`, whose context is reused across
+/// frames (a new one per call costs as much as compressing the segmentation).
+pub fn encode_with(z: &mut zstd::bulk::Compressor<'static>, frame: &Frame, out: &mut Vec<u8>) {
     out.clear();
     out.extend_from_slice(&frame.frame.to_le_bytes());
     for x in [
@@ -147,10 +155,10 @@ pub fn encode(frame: &Frame, out: &mut Vec<u8>) {
     }
     out.push(frame.command.code());
     debug_assert_eq!(out.len(), SCALARS_LEN);
-    let blob = |out: &mut Vec<u8>, raw: &[u8]| {
-        let z = zstd::bulk::compress(raw, ZSTD_LEVEL).expect("zstd compresses any input");
-        out.extend_from_slice(&(z.len() as u32).to_le_bytes());
-        out.extend_from_slice(&z);
+    let mut blob = |out: &mut Vec<u8>, raw: &[u8]| {
+        let c = z.compress(raw).expect("zstd compresses any input");
+        out.extend_from_slice(&(c.len() as u32).to_le_bytes());
+        out.extend_from_slice(&c);
     };
     blob(out, &frame.seg);
     blob(out, &sub_filter(&frame.rgb));

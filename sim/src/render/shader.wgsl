@@ -125,7 +125,9 @@ fn fs_ground(v: GroundVs) -> Out {
     var albedo = textureLoad(albedo_tex, texel, 0).rgb;
     let n = vec3<f32>(0.0, 0.0, 1.0);
     var c = light(albedo, n);
-    if (seg_class == 3u || seg_class == 2u) {
+    // Dry weathers skip the wet shading (it would add nothing): on a
+    // software rasteriser this per-pixel work is most of a frame.
+    if ((seg_class == 3u || seg_class == 2u) && (g.params.y > 0.0 || g.params.z > 0.0)) {
         // Wet surfaces darken and mirror the sky; puddles lie in patches.
         let wet = g.params.y;
         let puddle = smoothstep(0.55, 0.7, noise(v.world.xy * 0.15) * 0.7 + noise(v.world.xy * 0.6) * 0.3) * g.params.z;
