@@ -161,7 +161,9 @@ fn pedestrian_stepping_onto_the_road_ahead() {
     let route = plan(&t, (lane, 5.0), (lane, 95.0)).unwrap();
     place(&mut w, lane, 20.0, 0.0);
     // On its sidewalk, beside the road: no reason to stop.
-    let along = |s: f64| t.lane(lane).line.project(road.centre[0]).s + s;
+    // Distance along the road's centre line of the lane's point at `s`.
+    let centre = sim::geom::Polyline::new(road.centre.clone());
+    let along = |s: f64| centre.project(t.lane(lane).line.point_at(s)).s;
     let p = w.add_crossing_pedestrian(road.id, along(30.0), -1.0);
     assert_eq!(intent(&w, &route).pedestrian, 1.0, "still on the sidewalk");
     // Let them walk onto the lane (the ego is held by its brakes).
@@ -177,6 +179,44 @@ fn pedestrian_stepping_onto_the_road_ahead() {
         }
     }
     assert_eq!(seen, 0.0, "a person on the road 10 m ahead means stop");
+}
+
+#[test]
+fn a_pedestrian_about_to_walk_into_the_path_counts_already() {
+    let t = town();
+    let mut w = empty_world(&t);
+    let road = t
+        .roads()
+        .iter()
+        .find(|r| r.centre.len() == 2 && r.centre[0].distance(r.centre[1]) > 100.0)
+        .unwrap();
+    let lane = road.forward;
+    let route = plan(&t, (lane, 5.0), (lane, 95.0)).unwrap();
+    place(&mut w, lane, 20.0, 0.0);
+    // Distance along the road's centre line of the lane's point at `s`.
+    let centre = sim::geom::Polyline::new(road.centre.clone());
+    let along = |s: f64| centre.project(t.lane(lane).line.point_at(s)).s;
+    // 9 m ahead, crossing from the far side: on the road they are 6 m to the
+    // ego's left (0.58 rad), 1.5 s later 4 m (0.42 rad).
+    let p = w.add_crossing_pedestrian(road.id, along(29.0), 1.0);
+    // Walk them onto the far lane, where neither cone reaches yet.
+    let mut before_cone = None;
+    for _ in 0..80 {
+        w.step(Control {
+            brake: 1.0,
+            ..Control::default()
+        });
+        let ped = w.measurements().pedestrians[p];
+        let e = w.measurements().ego.unwrap();
+        let rel = ped.pos - e.pos;
+        let bearing = sim::geom::wrap_angle(sim::geom::yaw_of(rel) - e.yaw).abs();
+        if t.surface_at(ped.pos).is_road() && bearing > 0.5 {
+            before_cone = Some(intent(&w, &route).pedestrian);
+            break;
+        }
+    }
+    // Outside the 0.5 rad cone now, inside it 1.5 s on: stop already.
+    assert_eq!(before_cone, Some(0.0));
 }
 
 #[test]
@@ -221,6 +261,11 @@ fn pedals_follow_the_original_pid() {
     assert_eq!(Expert::pedals(0.0, 36.0), (0.0, 1.0));
     // Throttle cap.
     assert_eq!(Expert::pedals(36.0, 0.0).0, 0.75);
+    // Told to stop and nearly stopped: the brake holds (the original's PID
+    // would let go under 2 km/h).
+    assert_eq!(Expert::pedals(0.0, 1.0), (0.0, 1.0));
+    // Slightly slow with a target: no brake.
+    assert_eq!(Expert::pedals(5.0, 1.0).1, 0.0);
     // Speed targets by bend sharpness.
     assert_eq!(Expert::target_speed(0.05, 1.0), 36.0);
     assert_eq!(Expert::target_speed(0.3, 1.0), 20.0);
