@@ -517,6 +517,8 @@ fn run_episode(
     };
     let mut ep = Episode::new(scenario, plan.goal)?;
     let mut noise = EpisodeNoise::new(stream(plan.seed, Purpose::Noise));
+    // Later goals come from their own stream (the plan's seed, moved apart),
+    // so how many goals an episode reaches never shifts its other draws.
     let mut goal_rng = stream(plan.seed ^ 0x60A1, Purpose::Episode);
     let (lateral_noise, longitudinal_noise) = noise.kinds();
     let mut meta = EpisodeMeta {
