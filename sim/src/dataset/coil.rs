@@ -12,6 +12,7 @@ use std::path::Path;
 use rayon::prelude::*;
 use serde_json::json;
 
+use super::file::io;
 use super::{EpisodeReader, FileError, episodes};
 use crate::fsutil::write_atomic;
 
@@ -19,13 +20,6 @@ use crate::fsutil::write_atomic;
 /// pedestrian → 4, road line + sidewalk → Sidewalks (8), road → 7,
 /// vehicle → 10, traffic sign / light → 12.
 pub const CARLA_LABEL: [u8; 6] = [0, 4, 8, 7, 10, 12];
-
-fn io(path: &Path) -> impl FnOnce(std::io::Error) -> FileError + '_ {
-    move |source| FileError::Io {
-        path: path.to_path_buf(),
-        source,
-    }
-}
 
 /// The measurements of one frame under coiltraine's key names.
 pub fn measurements_json(f: &super::Frame) -> serde_json::Value {

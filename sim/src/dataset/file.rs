@@ -41,7 +41,8 @@ pub enum FileError {
     },
 }
 
-fn io(path: &Path) -> impl FnOnce(std::io::Error) -> FileError + '_ {
+/// Maps an I/O error to a [`FileError`] naming `path`.
+pub(crate) fn io(path: &Path) -> impl FnOnce(std::io::Error) -> FileError + '_ {
     move |source| FileError::Io {
         path: path.to_path_buf(),
         source,

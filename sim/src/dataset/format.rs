@@ -122,15 +122,9 @@ fn put(out: &mut Vec<u8>, x: f64) {
     out.extend_from_slice(&(x as f32).to_le_bytes());
 }
 
-/// Encodes `frame`'s payload (scalars and compressed images) with a fresh
-/// compressor; writers keep one with [`encode_with`].
-pub fn encode(frame: &Frame, out: &mut Vec<u8>) {
-    let mut z = zstd::bulk::Compressor::new(ZSTD_LEVEL).expect("zstd level 1 exists");
-    encode_with(&mut z, frame, out);
-}
-
-/// Encodes `frame`'s payload with `z`, whose context is reused across
-/// frames (a new one per call costs as much as compressing the segmentation).
+/// Encodes `frame`'s payload (scalars and compressed images) with `z`,
+/// whose context is reused across frames (a new one per call costs as much
+/// as compressing the segmentation).
 pub fn encode_with(z: &mut zstd::bulk::Compressor<'static>, frame: &Frame, out: &mut Vec<u8>) {
     out.clear();
     out.extend_from_slice(&frame.frame.to_le_bytes());

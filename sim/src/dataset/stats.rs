@@ -84,10 +84,7 @@ fn tenth(x: f64) -> usize {
 
 /// Reads the scalars of every frame in `dir`.
 pub fn gather(dir: &Path) -> Result<Stats, FileError> {
-    let files = episodes(dir).map_err(|source| FileError::Io {
-        path: dir.to_path_buf(),
-        source,
-    })?;
+    let files = episodes(dir).map_err(super::file::io(dir))?;
     let parts: Vec<Result<Stats, FileError>> = files
         .par_iter()
         .map(|(_, path)| {
