@@ -217,19 +217,29 @@ impl Episode {
                 }
             }
         }
-        // One count per excursion: re-armed once the share is back under half the threshold.
-        if self.armed.0 && ego.otherlane > OTHERLANE_THRESHOLD {
-            inf.otherlane += 1;
-            self.armed.0 = false;
-        } else if ego.otherlane < OTHERLANE_THRESHOLD / 2.0 {
-            self.armed.0 = true;
-        }
-        if self.armed.1 && ego.offroad > OFFROAD_THRESHOLD {
-            inf.offroad += 1;
-            self.armed.1 = false;
-        } else if ego.offroad < OFFROAD_THRESHOLD / 2.0 {
-            self.armed.1 = true;
-        }
+        excursion(
+            &mut self.armed.0,
+            ego.otherlane,
+            OTHERLANE_THRESHOLD,
+            &mut inf.otherlane,
+        );
+        excursion(
+            &mut self.armed.1,
+            ego.offroad,
+            OFFROAD_THRESHOLD,
+            &mut inf.offroad,
+        );
         m
+    }
+}
+
+/// Counts one excursion each time `share` rises above `threshold`; the
+/// counter is re-armed once the share is back under half the threshold.
+fn excursion(armed: &mut bool, share: f64, threshold: f64, count: &mut u32) {
+    if *armed && share > threshold {
+        *count += 1;
+        *armed = false;
+    } else if share < threshold / 2.0 {
+        *armed = true;
     }
 }
