@@ -3,6 +3,7 @@
 #![allow(dead_code)]
 
 use std::path::Path;
+use std::sync::Arc;
 
 use sim::carla::{ImportOptions, PlannerGraph, import};
 use sim::town::{Style, Town};
@@ -73,4 +74,22 @@ pub fn start_on(w: &mut sim::world::World, lane: usize, s: f64, speed: f64) {
         sim::geom::yaw_of(line.direction_at(s)),
         speed,
     );
+}
+
+/// The committed Town01.
+pub fn town01() -> Arc<Town> {
+    Arc::new(Town::load(sim::assets::town_path("Town01")).unwrap())
+}
+
+/// `t` with no traffic and the ego at spawn point 10.
+pub fn empty_world(t: &Arc<Town>) -> sim::world::World {
+    sim::world::World::new(sim::world::Scenario {
+        town: t.clone(),
+        weather: 1,
+        vehicles: 0,
+        pedestrians: 0,
+        seed: 1,
+        ego: Some(10),
+    })
+    .unwrap()
 }

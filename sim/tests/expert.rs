@@ -1,29 +1,13 @@
 //! The expert's stop intentions on scripted scenes in Town01, its
 //! controller, and its noise injection.
 
-use std::sync::Arc;
+mod common;
 
 use sim::driver::Driver;
 use sim::expert::{Expert, Intentions, intentions, waypoints};
 use sim::route::{Route, plan};
-use sim::town::{LaneKind, Town};
-use sim::world::{Control, LightState, Scenario, World};
-
-fn town() -> Arc<Town> {
-    Arc::new(Town::load(sim::assets::town_path("Town01")).unwrap())
-}
-
-fn empty_world(t: &Arc<Town>) -> World {
-    World::new(Scenario {
-        town: t.clone(),
-        weather: 1,
-        vehicles: 0,
-        pedestrians: 0,
-        seed: 7,
-        ego: Some(0),
-    })
-    .unwrap()
-}
+use sim::town::Town;
+use sim::world::{Control, LightState, World};
 
 /// A lit approach lane at least 60 m long, the light on it, and a route
 /// from `back` metres before its stop line through the junction.
@@ -41,13 +25,20 @@ fn lit_approach(t: &Town, back: f64) -> (usize, usize, f64, Route) {
     (light.id, lane, len - back, route)
 }
 
-fn place(w: &mut World, lane: usize, s: f64, speed: f64) {
-    let line = w.town().lane(lane).line.clone();
-    w.teleport_ego(
-        line.point_at(s),
-        sim::geom::yaw_of(line.direction_at(s)),
-        speed,
-    );
+/// A straight two-lane road over 100 m long, its forward lane, a route
+/// along that lane, and the road-centre distance of the lane's point at `s`
+/// (what [`World::add_crossing_pedestrian`] takes).
+fn crossing_scene(t: &Town) -> (&sim::town::Road, usize, Route, impl Fn(f64) -> f64 + '_) {
+    let road = t
+        .roads()
+        .iter()
+        .find(|r| r.centre.len() == 2 && r.centre[0].distance(r.centre[1]) > 100.0)
+        .unwrap();
+    let lane = road.forward;
+    let route = plan(t, (lane, 5.0), (lane, 95.0)).unwrap();
+    let centre = sim::geom::Polyline::new(road.centre.clone());
+    let along = move |s: f64| centre.project(t.lane(lane).line.point_at(s)).s;
+    (road, lane, route, along)
 }
 
 fn intent(w: &World, route: &Route) -> Intentions {
@@ -59,10 +50,10 @@ fn intent(w: &World, route: &Route) -> Intentions {
 
 #[test]
 fn red_light_ahead_ramps_then_stops() {
-    let t = town();
-    let mut w = empty_world(&t);
+    let t = common::town01();
+    let mut w = common::empty_world(&t);
     let (light, lane, s, route) = lit_approach(&t, 20.0);
-    place(&mut w, lane, s, 0.0);
+    common::start_on(&mut w, lane, s, 0.0);
     w.hold_light(light, Some(LightState::Red));
     let i = intent(&w, &route);
     // Front bumper 20 − 2.25 m before the line: (d + 2) / 40.
@@ -73,20 +64,20 @@ fn red_light_ahead_ramps_then_stops() {
     assert_eq!((i.vehicle, i.pedestrian), (1.0, 1.0));
     // In the stop zone: stop now.
     let (_, _, s, route) = lit_approach(&t, 4.0);
-    place(&mut w, lane, s, 0.0);
+    common::start_on(&mut w, lane, s, 0.0);
     assert_eq!(intent(&w, &route).traffic_light, 0.0);
     // Far away: no reason yet.
     let (_, _, s, route) = lit_approach(&t, 55.0);
-    place(&mut w, lane, s, 0.0);
+    common::start_on(&mut w, lane, s, 0.0);
     assert_eq!(intent(&w, &route).traffic_light, 1.0);
 }
 
 #[test]
 fn green_light_and_other_approaches_do_not_stop() {
-    let t = town();
-    let mut w = empty_world(&t);
+    let t = common::town01();
+    let mut w = common::empty_world(&t);
     let (light, lane, s, route) = lit_approach(&t, 15.0);
-    place(&mut w, lane, s, 0.0);
+    common::start_on(&mut w, lane, s, 0.0);
     w.hold_light(light, Some(LightState::Green));
     // Every other light of the junction red: they are not ours.
     let j = t.lights()[light].junction;
@@ -106,36 +97,29 @@ fn green_light_and_other_approaches_do_not_stop() {
 
 #[test]
 fn yellow_too_close_to_stop_is_driven_through() {
-    let t = town();
-    let mut w = empty_world(&t);
+    let t = common::town01();
+    let mut w = common::empty_world(&t);
     let (light, lane, s, route) = lit_approach(&t, 8.0);
     w.hold_light(light, Some(LightState::Yellow));
     // At 10 m/s the car needs 14 m at 3.5 m/s²: go.
-    place(&mut w, lane, s, 10.0);
+    common::start_on(&mut w, lane, s, 10.0);
     assert_eq!(intent(&w, &route).traffic_light, 1.0);
     // Standing still it stops.
-    place(&mut w, lane, s, 0.0);
+    common::start_on(&mut w, lane, s, 0.0);
     assert!(intent(&w, &route).traffic_light < 1.0);
 }
 
 #[test]
 fn stopped_car_ahead() {
-    let t = town();
-    let mut w = empty_world(&t);
-    let lane = t
-        .lanes()
-        .iter()
-        .find(|l| {
-            matches!(l.kind, LaneKind::Road { .. }) && l.points.len() == 2 && l.length() > 80.0
-        })
-        .unwrap()
-        .id;
+    let t = common::town01();
+    let mut w = common::empty_world(&t);
+    let lane = common::straight_lane(&t);
     let route = plan(&t, (lane, 5.0), (lane, 75.0)).unwrap();
     w.add_parked_vehicle(lane, 50.0);
-    place(&mut w, lane, 5.0, 0.0);
+    common::start_on(&mut w, lane, 5.0, 0.0);
     assert_eq!(intent(&w, &route).vehicle, 1.0, "45 m ahead: no reason yet");
     for (at, want) in [(25.0, 25.0 / 30.0), (32.0, 18.0 / 30.0), (44.0, 0.0)] {
-        place(&mut w, lane, at, 0.0);
+        common::start_on(&mut w, lane, at, 0.0);
         let v = intent(&w, &route).vehicle;
         assert!(
             (v - want).abs() < 0.02,
@@ -144,26 +128,17 @@ fn stopped_car_ahead() {
         );
     }
     // Behind the ego it does not count.
-    place(&mut w, lane, 60.0, 0.0);
+    common::start_on(&mut w, lane, 60.0, 0.0);
     assert_eq!(intent(&w, &route).vehicle, 1.0);
 }
 
 #[test]
 fn pedestrian_stepping_onto_the_road_ahead() {
-    let t = town();
-    let mut w = empty_world(&t);
-    let road = t
-        .roads()
-        .iter()
-        .find(|r| r.centre.len() == 2 && r.centre[0].distance(r.centre[1]) > 100.0)
-        .unwrap();
-    let lane = road.forward;
-    let route = plan(&t, (lane, 5.0), (lane, 95.0)).unwrap();
-    place(&mut w, lane, 20.0, 0.0);
+    let t = common::town01();
+    let mut w = common::empty_world(&t);
+    let (road, lane, route, along) = crossing_scene(&t);
+    common::start_on(&mut w, lane, 20.0, 0.0);
     // On its sidewalk, beside the road: no reason to stop.
-    // Distance along the road's centre line of the lane's point at `s`.
-    let centre = sim::geom::Polyline::new(road.centre.clone());
-    let along = |s: f64| centre.project(t.lane(lane).line.point_at(s)).s;
     let p = w.add_crossing_pedestrian(road.id, along(30.0), -1.0);
     assert_eq!(intent(&w, &route).pedestrian, 1.0, "still on the sidewalk");
     // Let them walk onto the lane (the ego is held by its brakes).
@@ -183,19 +158,10 @@ fn pedestrian_stepping_onto_the_road_ahead() {
 
 #[test]
 fn a_pedestrian_about_to_walk_into_the_path_counts_already() {
-    let t = town();
-    let mut w = empty_world(&t);
-    let road = t
-        .roads()
-        .iter()
-        .find(|r| r.centre.len() == 2 && r.centre[0].distance(r.centre[1]) > 100.0)
-        .unwrap();
-    let lane = road.forward;
-    let route = plan(&t, (lane, 5.0), (lane, 95.0)).unwrap();
-    place(&mut w, lane, 20.0, 0.0);
-    // Distance along the road's centre line of the lane's point at `s`.
-    let centre = sim::geom::Polyline::new(road.centre.clone());
-    let along = |s: f64| centre.project(t.lane(lane).line.point_at(s)).s;
+    let t = common::town01();
+    let mut w = common::empty_world(&t);
+    let (road, lane, route, along) = crossing_scene(&t);
+    common::start_on(&mut w, lane, 20.0, 0.0);
     // 9 m ahead, crossing from the far side: on the road they are 6 m to the
     // ego's left (0.58 rad), 1.5 s later 4 m (0.42 rad).
     let p = w.add_crossing_pedestrian(road.id, along(29.0), 1.0);
@@ -221,10 +187,10 @@ fn a_pedestrian_about_to_walk_into_the_path_counts_already() {
 
 #[test]
 fn expert_drives_a_route_and_stops_for_a_red_light() {
-    let t = town();
-    let mut w = empty_world(&t);
+    let t = common::town01();
+    let mut w = common::empty_world(&t);
     let (light, lane, s, route) = lit_approach(&t, 50.0);
-    place(&mut w, lane, s, 0.0);
+    common::start_on(&mut w, lane, s, 0.0);
     w.hold_light(light, Some(LightState::Red));
     let mut expert = Expert::default();
     for _ in 0..300 {

@@ -4,36 +4,17 @@
 mod common;
 
 use std::path::Path;
-use std::sync::Arc;
 
-use sim::Town;
 use sim::geom::yaw_of;
 use sim::render::{CameraImage, Renderer, class};
 use sim::town::LaneKind;
 use sim::weather::Weather;
 use sim::world::{Control, Scenario, World};
 
-fn town() -> Arc<Town> {
-    Arc::new(Town::load(sim::assets::town_path("Town01")).unwrap())
-}
-
 fn weather(id: u8) -> Weather {
     Weather::load_id(&sim::assets::data_root().join("weathers"), id).unwrap()
 }
 
-fn empty_world(t: &Arc<Town>) -> World {
-    World::new(Scenario {
-        town: t.clone(),
-        weather: 1,
-        vehicles: 0,
-        pedestrians: 0,
-        seed: 1,
-        ego: Some(10),
-    })
-    .unwrap()
-}
-
-/// The ego on a long straight lane, `s` metres along it.
 fn on_straight(w: &mut World, s: f64) -> usize {
     let lane = common::straight_lane(w.town());
     common::start_on(w, lane, s, 0.0);
@@ -47,10 +28,10 @@ fn at(img: &CameraImage, x: u32, y: u32) -> u8 {
 
 #[test]
 fn road_ahead_sky_above_and_sidewalks() {
-    let t = town();
+    let t = common::town01();
     let mut r = Renderer::new().unwrap();
     let scene = r.prepare(&t).unwrap();
-    let mut w = empty_world(&t);
+    let mut w = common::empty_world(&t);
     on_straight(&mut w, 20.0);
     let img = r.render(&scene, &w, &weather(1)).unwrap();
     assert_eq!(
@@ -73,10 +54,10 @@ fn road_ahead_sky_above_and_sidewalks() {
 
 #[test]
 fn a_vehicle_ahead_is_class_4_and_a_pedestrian_class_1() {
-    let t = town();
+    let t = common::town01();
     let mut r = Renderer::new().unwrap();
     let scene = r.prepare(&t).unwrap();
-    let mut w = empty_world(&t);
+    let mut w = common::empty_world(&t);
     let lane = on_straight(&mut w, 20.0);
     w.add_parked_vehicle(lane, 30.0);
     let img = r.render(&scene, &w, &weather(1)).unwrap();
@@ -93,7 +74,7 @@ fn a_vehicle_ahead_is_class_4_and_a_pedestrian_class_1() {
         "vehicle centred at column {mean:.1}"
     );
 
-    let mut w = empty_world(&t);
+    let mut w = common::empty_world(&t);
     let lane = on_straight(&mut w, 20.0);
     let LaneKind::Road { road, .. } = t.lane(lane).kind else {
         unreachable!()
@@ -115,10 +96,10 @@ fn a_vehicle_ahead_is_class_4_and_a_pedestrian_class_1() {
 
 #[test]
 fn a_traffic_light_is_class_5_and_shows_its_colour() {
-    let t = town();
+    let t = common::town01();
     let mut r = Renderer::new().unwrap();
     let scene = r.prepare(&t).unwrap();
-    let mut w = empty_world(&t);
+    let mut w = common::empty_world(&t);
     let light = &t.lights()[0];
     let lane = t.lane(light.approach);
     let s = lane.length() - 22.0;
@@ -148,7 +129,7 @@ fn a_traffic_light_is_class_5_and_shows_its_colour() {
 
 #[test]
 fn same_scene_same_pixels_weather_changes_rgb_only() {
-    let t = town();
+    let t = common::town01();
     let mut r = Renderer::new().unwrap();
     let scene = r.prepare(&t).unwrap();
     let mut w = World::new(Scenario {
@@ -202,10 +183,10 @@ fn same_scene_same_pixels_weather_changes_rgb_only() {
 /// Regenerate with `SAMDRIVE_BLESS=1 cargo test -p sim --test render golden`.
 #[test]
 fn golden_frames() {
-    let t = town();
+    let t = common::town01();
     let mut r = Renderer::new().unwrap();
     let scene = r.prepare(&t).unwrap();
-    let mut w = empty_world(&t);
+    let mut w = common::empty_world(&t);
     on_straight(&mut w, 60.0);
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/golden");
     for id in [1u8, 8, 13] {
