@@ -1,6 +1,79 @@
-//! # agent — SAM's networks and their training (not yet built)
+//! # agent — SAM's networks, their training and their driving policy
 //!
-//! This crate will hold the squeeze and mimic networks, their dataset
-//! reader and training on libtorch through `tch` (issue 6). It is kept in
-//! the workspace now so the dependency direction `bench → agent → sim` is
-//! fixed from the start; it exports nothing yet.
+//! The squeeze network learns to drive from privileged inputs (the
+//! segmentation and the rule-computed stop intentions); the mimic network
+//! learns from the RGB camera alone, driving like the squeeze network and
+//! imitating its embeddings. Both run on libtorch through `tch`, on the CPU
+//! or, where one exists, a CUDA GPU, with the same code.
+//!
+//! - [`model`]: ResNet backbones, the squeeze and mimic networks.
+//! - [`loss`]: the original's control, speed and mimic losses.
+//! - [`data`]: the collector's episodes as training batches.
+//! - [`optim`]: Adam whose state is saved in checkpoints.
+//! - [`checkpoint`]: model + optimizer + progress in one atomic file.
+//! - [`train`]: the training loop, its profiles, metrics and plots.
+//! - [`embed`]: the squeeze network's embeddings, computed once and cached.
+//! - [`policy`]: a trained network as a [`sim::driver::Driver`].
+//! - [`bench`]: training-step and inference speed.
+
+pub mod bench;
+pub mod checkpoint;
+pub mod data;
+pub mod embed;
+pub mod loss;
+pub mod model;
+pub mod optim;
+pub mod policy;
+pub mod train;
+
+use std::path::PathBuf;
+
+/// What can go wrong in this crate; every variant names the file or place.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// The training data is unusable.
+    #[error("{path}: {what}")]
+    Data {
+        /// Where.
+        path: PathBuf,
+        /// What is wrong.
+        what: String,
+    },
+    /// An episode file is damaged.
+    #[error(transparent)]
+    File(#[from] sim::dataset::FileError),
+    /// Reading or writing failed.
+    #[error("{path}: {source}")]
+    Io {
+        /// Where.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// A checkpoint or embedding cache is missing, damaged or does not fit.
+    #[error("{path}: {what}")]
+    Checkpoint {
+        /// Where.
+        path: PathBuf,
+        /// What is wrong.
+        what: String,
+    },
+    /// libtorch refused an operation.
+    #[error("libtorch: {0}")]
+    Torch(#[from] tch::TchError),
+}
+
+/// The device to train and drive on: `"cpu"`, `"cuda"`, `"cuda:N"` or
+/// `"auto"` (the first GPU when there is one).
+pub fn device(name: &str) -> Result<tch::Device, String> {
+    match name {
+        "auto" => Ok(tch::Device::cuda_if_available()),
+        "cpu" => Ok(tch::Device::Cpu),
+        "cuda" => Ok(tch::Device::Cuda(0)),
+        s => s
+            .strip_prefix("cuda:")
+            .and_then(|n| n.parse().ok())
+            .map(tch::Device::Cuda)
+            .ok_or_else(|| format!("unknown device '{s}' (cpu, cuda, cuda:N or auto)")),
+    }
+}

@@ -1,0 +1,2 @@
+//! Build script: libtorch link settings (see link.rs).
+include!("link.rs");

@@ -1,0 +1,167 @@
+//! The squeeze network's embeddings of every frame (`P*`, `M*`, `I*`): the
+//! mimic network's targets. They are computed once, in eval mode, with the
+//! squeeze run's best weights, and cached in the squeeze run directory
+//! under the dataset's fingerprint, so a changed dataset or a retrained
+//! squeeze network never meets stale targets.
+
+use std::path::{Path, PathBuf};
+
+use indicatif::{ProgressBar, ProgressStyle};
+use tch::{Device, Tensor};
+
+use crate::Error;
+use crate::data::loader::read_batch;
+use crate::data::{Dataset, Needs};
+use crate::loss;
+use crate::model::{Arch, Model};
+use crate::train::RunDir;
+
+/// Embeddings of a dataset's frames, by global index, on the CPU.
+#[derive(Debug)]
+pub struct Embeddings {
+    /// (N, 512) perception.
+    pub p: Tensor,
+    /// (N, 128) speed.
+    pub m: Tensor,
+    /// (N, 128) intentions.
+    pub i: Tensor,
+}
+
+impl Embeddings {
+    /// Frames covered.
+    pub fn len(&self) -> usize {
+        self.p.size()[0] as usize
+    }
+
+    /// True when empty.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The rows of `index` as loss targets on `device`.
+    pub fn select(&self, index: &Tensor, device: Device) -> loss::Embeddings {
+        let pick = |t: &Tensor| t.index_select(0, index).to_device(device);
+        loss::Embeddings {
+            p: pick(&self.p),
+            m: pick(&self.m),
+            i: pick(&self.i),
+        }
+    }
+}
+
+/// Runs `model` (a squeeze network) over every frame of `ds`.
+pub fn compute(
+    model: &Model,
+    ds: &Dataset,
+    batch: usize,
+    device: Device,
+    progress: bool,
+) -> Result<Embeddings, Error> {
+    if model.net.config().arch != Arch::Squeeze {
+        return Err(Error::Data {
+            path: ds.dir.clone(),
+            what: "embeddings come from a squeeze network".into(),
+        });
+    }
+    let bar = if progress {
+        ProgressBar::new(ds.len() as u64)
+    } else {
+        ProgressBar::hidden()
+    };
+    bar.set_style(
+        ProgressStyle::with_template("embed {bar:30} {pos}/{len} frames, {per_sec}, ETA {eta}")
+            .expect("valid"),
+    );
+    let mut readers = ds.readers()?;
+    let needs = Needs {
+        seg: true,
+        rgb: false,
+    };
+    let (mut ps, mut ms, mut is) = (Vec::new(), Vec::new(), Vec::new());
+    let all: Vec<usize> = (0..ds.len()).collect();
+    for chunk in all.chunks(batch.max(1)) {
+        let b = read_batch(ds, &mut readers, chunk, needs)?;
+        let (input, _) = b.to_device(device);
+        let out = tch::no_grad(|| model.net.forward_t(&input, false));
+        ps.push(out.p.to_device(Device::Cpu));
+        ms.push(out.m.to_device(Device::Cpu));
+        is.push(out.i.to_device(Device::Cpu));
+        bar.inc(chunk.len() as u64);
+    }
+    bar.finish_and_clear();
+    Ok(Embeddings {
+        p: Tensor::cat(&ps, 0),
+        m: Tensor::cat(&ms, 0),
+        i: Tensor::cat(&is, 0),
+    })
+}
+
+/// The cache file of `ds` in the squeeze run `squeeze`, for the weights
+/// of `step`.
+pub fn cache_path(squeeze: &Path, ds: &Dataset, step: u64) -> PathBuf {
+    squeeze
+        .join("embeddings")
+        .join(format!("{}-step{step}.ot", ds.fingerprint()))
+}
+
+/// The embeddings of `ds` by the squeeze run in `squeeze`: read from the
+/// cache, or computed and cached.
+pub fn cached(
+    squeeze: &Path,
+    ds: &Dataset,
+    device: Device,
+    progress: bool,
+) -> Result<Embeddings, Error> {
+    let run = RunDir(squeeze.to_path_buf());
+    if !run.last().exists() && !run.best().exists() {
+        return Err(Error::Checkpoint {
+            path: squeeze.to_path_buf(),
+            what: "no squeeze checkpoint here (train one with `agent train squeeze`)".into(),
+        });
+    }
+    let (config, model, prog) = run.load_model(device)?;
+    let step = prog.best_step.unwrap_or(prog.step);
+    let path = cache_path(squeeze, ds, step);
+    if path.exists() {
+        let named = Tensor::load_multi(&path).map_err(|e| Error::Checkpoint {
+            path: path.clone(),
+            what: format!("cannot read ({e}); delete it to recompute"),
+        })?;
+        let get = |k: &str| {
+            named
+                .iter()
+                .find(|(n, _)| n == k)
+                .map(|(_, t)| t.shallow_clone())
+                .ok_or_else(|| Error::Checkpoint {
+                    path: path.clone(),
+                    what: format!("no '{k}' tensor; delete it to recompute"),
+                })
+        };
+        let e = Embeddings {
+            p: get("p")?,
+            m: get("m")?,
+            i: get("i")?,
+        };
+        if e.len() == ds.len() {
+            return Ok(e);
+        }
+    }
+    let e = compute(&model, ds, config.batch, device, progress)?;
+    let dir = path.parent().expect("has a parent");
+    std::fs::create_dir_all(dir).map_err(|e| Error::Io {
+        path: dir.to_path_buf(),
+        source: e,
+    })?;
+    let tmp = dir.join(format!(".{}.tmp{}", ds.fingerprint(), std::process::id()));
+    Tensor::save_multi(&[("p", &e.p), ("m", &e.m), ("i", &e.i)], &tmp).map_err(|err| {
+        Error::Checkpoint {
+            path: tmp.clone(),
+            what: err.to_string(),
+        }
+    })?;
+    std::fs::rename(&tmp, &path).map_err(|err| Error::Io {
+        path: path.clone(),
+        source: err,
+    })?;
+    Ok(e)
+}

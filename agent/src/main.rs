@@ -1,0 +1,256 @@
+//! `agent`: train SAM's networks, compute the squeeze embeddings, measure
+//! speed.
+
+use std::path::PathBuf;
+
+use agent::bench::{self, Precision};
+use agent::data::Dataset;
+use agent::embed;
+use agent::model::Arch;
+use agent::train::{self, MimicTargets, NetKind, Options, Profile, TrainConfig};
+use anyhow::{Context, Result, bail};
+use clap::{Args, Parser, Subcommand};
+
+#[derive(Parser)]
+#[command(
+    name = "agent",
+    about = "SAM's squeeze and mimic networks: training and speed"
+)]
+struct Cli {
+    /// Intra-op threads for libtorch (default: libtorch's choice, one per core).
+    #[arg(long, global = true)]
+    threads: Option<i32>,
+    /// cpu, cuda, cuda:N or auto.
+    #[arg(long, global = true, default_value = "auto")]
+    device: String,
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Train (or resume) a network.
+    Train(TrainArgs),
+    /// Compute and cache the squeeze network's embeddings of a dataset.
+    Embed {
+        /// The squeeze run directory.
+        #[arg(long)]
+        squeeze: PathBuf,
+        /// Dataset directory.
+        #[arg(long)]
+        data: PathBuf,
+        /// Hours of it (default: the squeeze run's).
+        #[arg(long)]
+        hours: Option<f64>,
+    },
+    /// Time training steps and batch-1 inference.
+    Bench {
+        /// Settings whose backbone and batch are timed.
+        #[arg(long, value_enum, default_value = "cpu")]
+        profile: Profile,
+        /// Batch for the training step (default: the profile's).
+        #[arg(long)]
+        batch: Option<i64>,
+        /// Timed repetitions.
+        #[arg(long, default_value_t = 5)]
+        iters: usize,
+        /// Numeric formats to time.
+        #[arg(long, value_enum, value_delimiter = ',', default_value = "fp32,bf16")]
+        precision: Vec<Precision>,
+    },
+}
+
+#[derive(Args)]
+struct TrainArgs {
+    /// squeeze, mimic or sam-nm.
+    #[arg(value_enum)]
+    net: NetKind,
+    /// Training dataset (a `sim collect` directory).
+    #[arg(long)]
+    data: PathBuf,
+    /// Validation dataset (`sim collect --split val`).
+    #[arg(long)]
+    val: Option<PathBuf>,
+    /// Run directory: checkpoints, metrics, loss.png. Re-running resumes.
+    #[arg(long)]
+    out: PathBuf,
+    /// The squeeze run whose embeddings the mimic network imitates.
+    #[arg(long)]
+    squeeze: Option<PathBuf>,
+    /// paper (ResNet34, batch 120) or cpu (small, for this machine).
+    #[arg(long, value_enum, default_value = "paper")]
+    profile: Profile,
+    /// Override the profile's batch.
+    #[arg(long)]
+    batch: Option<usize>,
+    /// Override the profile's hours of training data.
+    #[arg(long)]
+    hours: Option<f64>,
+    /// Override the profile's step bound.
+    #[arg(long)]
+    max_steps: Option<u64>,
+    /// Override the validation interval.
+    #[arg(long)]
+    val_every: Option<u64>,
+    /// Override the checkpoint interval.
+    #[arg(long)]
+    checkpoint_every: Option<u64>,
+    /// Seed of init, sampling and dropout.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Stop after this step (with a checkpoint), resumable later.
+    #[arg(long)]
+    stop_after: Option<u64>,
+}
+
+fn main() -> Result<()> {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    let cli = Cli::parse();
+    if let Some(n) = cli.threads {
+        tch::set_num_threads(n);
+    }
+    let device = agent::device(&cli.device).map_err(anyhow::Error::msg)?;
+    match cli.cmd {
+        Cmd::Train(a) => train_cmd(a, device),
+        Cmd::Embed {
+            squeeze,
+            data,
+            hours,
+        } => {
+            let run = train::RunDir(squeeze.clone());
+            let cfg = run.read_config().context("reading the squeeze run")?;
+            let ds = Dataset::open(&data, hours.or(cfg.hours))?;
+            let e = embed::cached(&squeeze, &ds, device, true)?;
+            println!(
+                "{} frames ({:.2} h) embedded: {}",
+                e.len(),
+                ds.hours(),
+                embed::cache_path(&squeeze, &ds, 0)
+                    .parent()
+                    .unwrap()
+                    .display()
+            );
+            Ok(())
+        }
+        Cmd::Bench {
+            profile,
+            batch,
+            iters,
+            precision,
+        } => bench_cmd(profile, batch, iters, &precision, device),
+    }
+}
+
+fn train_cmd(a: TrainArgs, device: tch::Device) -> Result<()> {
+    let mut cfg = TrainConfig::profile(a.profile, a.net);
+    if let Some(b) = a.batch {
+        cfg.batch = b;
+    }
+    if let Some(h) = a.hours {
+        cfg.hours = Some(h);
+    }
+    if let Some(s) = a.max_steps {
+        cfg.max_steps = s;
+    }
+    if let Some(v) = a.val_every {
+        cfg.val_every = v;
+    }
+    if let Some(c) = a.checkpoint_every {
+        cfg.checkpoint_every = c;
+    }
+    if let Some(s) = a.seed {
+        cfg.seed = s;
+    }
+    let data = Dataset::open(&a.data, cfg.hours)?;
+    let val = a
+        .val
+        .as_deref()
+        .map(|v| Dataset::open(v, None))
+        .transpose()?;
+    tracing::info!(
+        frames = data.len(),
+        hours = format!("{:.2}", data.hours()),
+        val = val.as_ref().map_or(0, |v| v.len()),
+        ?device,
+        "training {:?}",
+        cfg.net
+    );
+    let mimic = match (cfg.net, &a.squeeze) {
+        (NetKind::Mimic, Some(sq)) => Some(MimicTargets {
+            train: embed::cached(sq, &data, device, true)?,
+            val: val
+                .as_ref()
+                .map(|v| embed::cached(sq, v, device, true))
+                .transpose()?,
+        }),
+        (NetKind::Mimic, None) => {
+            bail!("train mimic needs --squeeze RUN (a trained squeeze run directory)")
+        }
+        (_, Some(_)) => bail!("--squeeze is only for train mimic"),
+        _ => None,
+    };
+    let opts = Options {
+        device,
+        progress: true,
+        stop_after: a.stop_after,
+    };
+    let s = train::train(&cfg, &data, val.as_ref(), mimic.as_ref(), &a.out, &opts)?;
+    println!(
+        "{} steps ({:.2} steps/s), last loss {:.4}{}{}",
+        s.steps,
+        s.steps_per_s,
+        s.last_loss,
+        s.best.map_or(String::new(), |(st, v)| format!(
+            ", best validation {v:.4} at step {st}"
+        )),
+        if s.stopped { ", stopped early" } else { "" }
+    );
+    println!("run: {}", a.out.display());
+    Ok(())
+}
+
+fn bench_cmd(
+    profile: Profile,
+    batch: Option<i64>,
+    iters: usize,
+    precisions: &[Precision],
+    device: tch::Device,
+) -> Result<()> {
+    let cfg = TrainConfig::profile(profile, NetKind::Squeeze);
+    let n = batch.unwrap_or(cfg.batch as i64);
+    println!(
+        "profile {profile:?}: {:?} width {} , training batch {n}, {} threads, {device:?}",
+        cfg.backbone.depth,
+        cfg.backbone.width,
+        tch::get_num_threads()
+    );
+    println!(
+        "{:<9} {:<6} {:>15} {:>22} {:>13} {:>12}",
+        "network", "format", "train step ms", "(fwd / bwd / adam)", "batch-1 ms", "batch-1 fps"
+    );
+    for arch in [Arch::Squeeze, Arch::Mimic] {
+        let mc = agent::model::ModelConfig {
+            arch,
+            backbone: cfg.backbone,
+        };
+        for &p in precisions {
+            let t = bench::train_step(mc, n, device, p, iters);
+            let i = bench::inference(mc, device, p, iters * 4);
+            println!(
+                "{:<9} {:<6} {:>15.1} {:>22} {:>13.2} {:>12.1}",
+                format!("{arch:?}"),
+                format!("{p:?}"),
+                t.total,
+                format!("{:.0} / {:.0} / {:.0}", t.forward, t.backward, t.update),
+                i,
+                1e3 / i
+            );
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,201 @@
+//! SAM's networks: the squeeze network (segmentation + intentions + speed)
+//! and the mimic network (RGB + speed), which share the [`head::Head`].
+//!
+//! Inputs enter as the dataset stores them (u8 labels, u8 RGB, m/s) and
+//! are scaled here, once, the way the original does (one-hot labels,
+//! RGB / 255, speed / 12), so training and driving cannot disagree.
+
+pub mod head;
+pub mod resnet;
+
+use serde::{Deserialize, Serialize};
+use tch::{Device, Kind, Tensor, nn};
+
+pub use resnet::{Backbone, Depth, ResNet};
+
+use head::{EMBED, Head, Mlp2, PERCEPTION};
+
+/// Segmentation classes (`sim::render::class`), the one-hot depth.
+pub const CLASSES: i64 = 6;
+/// The original's speed scale: inputs and targets are m/s / 12.
+pub const SPEED_FACTOR: f64 = 12.0;
+
+/// Which inputs the network sees.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Arch {
+    /// Segmentation, stop intentions and speed: the privileged teacher.
+    Squeeze,
+    /// RGB and speed, two ResNets (perception and intentions): the mimic
+    /// network and the SAM-NM baseline share it.
+    Mimic,
+}
+
+/// Everything that fixes a network's shape.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ModelConfig {
+    /// Inputs.
+    pub arch: Arch,
+    /// Backbone depth and width.
+    pub backbone: Backbone,
+}
+
+/// One batch of network inputs, as stored: labels (N, 88, 200) u8, RGB
+/// (N, 3, 88, 200) u8, speed (N) m/s, intentions (N, 3) in [0, 1], order
+/// [traffic light, vehicle, pedestrian].
+#[derive(Debug)]
+pub struct Input {
+    /// Segmentation labels; the squeeze network's input.
+    pub seg: Option<Tensor>,
+    /// Camera RGB, channels first; the mimic network's input.
+    pub rgb: Option<Tensor>,
+    /// Forward speed, m/s.
+    pub speed: Tensor,
+    /// Rule-computed stop intentions; the squeeze network's input.
+    pub intentions: Option<Tensor>,
+}
+
+/// What the network computes.
+#[derive(Debug)]
+pub struct Output {
+    /// (N, 4, 3): steer, throttle, brake for each command branch.
+    pub branches: Tensor,
+    /// (N): predicted speed / 12.
+    pub speed: Tensor,
+    /// (N, 512) perception embedding `P` (linear).
+    pub p: Tensor,
+    /// (N, 128) speed embedding `M` (post-ReLU).
+    pub m: Tensor,
+    /// (N, 128) intentions embedding `I` (post-ReLU for the squeeze
+    /// network, the second ResNet's linear output for the mimic network).
+    pub i: Tensor,
+}
+
+// Built once per model; the size difference between variants is harmless.
+#[allow(clippy::large_enum_variant)]
+#[derive(Debug)]
+enum Perception {
+    Squeeze {
+        seg: ResNet,
+        intentions: Mlp2,
+    },
+    Mimic {
+        perception: ResNet,
+        intentions: ResNet,
+    },
+}
+
+/// A squeeze or mimic network.
+#[derive(Debug)]
+pub struct Network {
+    config: ModelConfig,
+    perception: Perception,
+    head: Head,
+}
+
+impl Network {
+    /// A freshly initialised network with its variables under `p`.
+    pub fn new(p: nn::Path, config: ModelConfig) -> Self {
+        let bb = &config.backbone;
+        let perception = match config.arch {
+            Arch::Squeeze => Perception::Squeeze {
+                seg: ResNet::new(&p / "seg", bb, CLASSES, PERCEPTION),
+                intentions: Mlp2::new(&p / "intentions", 3),
+            },
+            Arch::Mimic => Perception::Mimic {
+                perception: ResNet::new(&p / "rgb_perception", bb, 3, PERCEPTION),
+                intentions: ResNet::new(&p / "rgb_intentions", bb, 3, EMBED),
+            },
+        };
+        Self {
+            config,
+            perception,
+            head: Head::new(&p / "head"),
+        }
+    }
+
+    /// The shape this network was built with.
+    pub fn config(&self) -> &ModelConfig {
+        &self.config
+    }
+
+    /// Runs the network; `train` enables dropout and batch statistics.
+    ///
+    /// # Panics
+    /// When an input the architecture needs is missing.
+    pub fn forward_t(&self, input: &Input, train: bool) -> Output {
+        // Inputs take the weights' kind, so a bf16-converted model runs too.
+        let kind = self.head.speed_in.kind();
+        let speed = (input.speed.to_kind(kind) / SPEED_FACTOR).unsqueeze(1);
+        let (p, i) = match &self.perception {
+            Perception::Squeeze { seg, intentions } => {
+                let labels = input.seg.as_ref().expect("the squeeze network needs seg");
+                let ints = input
+                    .intentions
+                    .as_ref()
+                    .expect("the squeeze network needs intentions");
+                let p = seg.forward_t(&one_hot(labels).to_kind(kind), train);
+                (p, intentions.forward(&ints.to_kind(kind)))
+            }
+            Perception::Mimic {
+                perception,
+                intentions,
+            } => {
+                let rgb = input.rgb.as_ref().expect("the mimic network needs rgb");
+                let x = rgb.to_kind(kind) / 255.0;
+                (
+                    perception.forward_t(&x, train),
+                    intentions.forward_t(&x, train),
+                )
+            }
+        };
+        let h = self.head.forward_t(&p, &i, &speed, train);
+        Output {
+            branches: h.branches,
+            speed: h.speed,
+            p,
+            m: h.m,
+            i,
+        }
+    }
+}
+
+/// Labels (N, H, W) → one-hot (N, 6, H, W) float, built channels-first
+/// directly (a comparison against 0..6) rather than through `one_hot`'s
+/// int64 (N, H, W, 6) and a permuting copy.
+pub fn one_hot(labels: &Tensor) -> Tensor {
+    let classes = Tensor::arange(CLASSES, (Kind::Uint8, labels.device())).view([1, CLASSES, 1, 1]);
+    labels
+        .to_kind(Kind::Uint8)
+        .unsqueeze(1)
+        .eq_tensor(&classes)
+        .to_kind(Kind::Float)
+}
+
+/// A network together with its variables.
+#[derive(Debug)]
+pub struct Model {
+    /// The variables (what checkpoints hold).
+    pub vs: nn::VarStore,
+    /// The network.
+    pub net: Network,
+}
+
+impl Model {
+    /// A freshly initialised model on `device`; the init is drawn from
+    /// libtorch's generator seeded with `seed`.
+    pub fn new(config: ModelConfig, device: Device, seed: u64) -> Self {
+        tch::manual_seed(seed as i64);
+        let vs = nn::VarStore::new(device);
+        let net = Network::new(vs.root(), config);
+        Self { vs, net }
+    }
+
+    /// Number of trainable scalars.
+    pub fn parameters(&self) -> i64 {
+        self.vs
+            .trainable_variables()
+            .iter()
+            .map(|t| t.numel() as i64)
+            .sum()
+    }
+}

@@ -1,0 +1,149 @@
+//! What a training run is: the network, its profile and the constants of
+//! the original's schedule.
+
+use serde::{Deserialize, Serialize};
+
+use crate::model::{Arch, Backbone, Depth, ModelConfig};
+
+/// Which of the paper's networks is trained.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+pub enum NetKind {
+    /// The squeeze network (privileged inputs).
+    Squeeze,
+    /// The mimic network: RGB, control loss + mimic loss against the
+    /// squeeze network's embeddings.
+    Mimic,
+    /// The mimic architecture without the mimic loss (SAM-NM).
+    SamNm,
+}
+
+impl NetKind {
+    /// The architecture it trains.
+    pub fn arch(self) -> Arch {
+        match self {
+            NetKind::Squeeze => Arch::Squeeze,
+            NetKind::Mimic | NetKind::SamNm => Arch::Mimic,
+        }
+    }
+
+    /// Whether its loss has the mimic term.
+    pub fn mimics(self) -> bool {
+        self == NetKind::Mimic
+    }
+}
+
+/// The two sets of settings the README documents.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+pub enum Profile {
+    /// The paper's: ResNet34, batch 120, validation every 20k steps.
+    Paper,
+    /// Sized for a 2-core CPU: a quarter-width ResNet18 and batch 32, with
+    /// the schedule's step counts scaled down accordingly.
+    Cpu,
+}
+
+/// Every setting of a run; saved as `config.ron` in the run directory, and
+/// a resumed run must match it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrainConfig {
+    /// The network trained.
+    pub net: NetKind,
+    /// Its backbone.
+    pub backbone: Backbone,
+    /// Frames per step.
+    pub batch: usize,
+    /// Adam's initial learning rate.
+    pub lr: f64,
+    /// The learning rate is multiplied by `lr_decay` when the training loss
+    /// has not decreased for `lr_patience` steps…
+    pub lr_patience: usize,
+    /// …tested every `lr_check_every` steps.
+    pub lr_check_every: u64,
+    /// Decay factor.
+    pub lr_decay: f64,
+    /// Validation interval, steps.
+    pub val_every: u64,
+    /// Validation frames (evenly spaced over the validation set; 0 = all).
+    pub val_frames: usize,
+    /// Training stops when validation has not decreased for this many
+    /// rounds.
+    pub early_stop_rounds: usize,
+    /// Checkpoint interval, steps.
+    pub checkpoint_every: u64,
+    /// Upper bound on steps.
+    pub max_steps: u64,
+    /// Logging interval, steps.
+    pub log_every: u64,
+    /// Hours of training data used (SAM: 10).
+    pub hours: Option<f64>,
+    /// Seeds the init, the sampling and the dropout.
+    pub seed: u64,
+}
+
+impl TrainConfig {
+    /// The settings of `profile` for `net`.
+    pub fn profile(profile: Profile, net: NetKind) -> Self {
+        match profile {
+            Profile::Paper => Self {
+                net,
+                backbone: Backbone {
+                    depth: Depth::ResNet34,
+                    width: 1.0,
+                },
+                batch: 120,
+                lr: 2e-4,
+                lr_patience: 5000,
+                lr_check_every: 1000,
+                lr_decay: 0.1,
+                val_every: 20_000,
+                val_frames: 0,
+                early_stop_rounds: 3,
+                checkpoint_every: 20_000,
+                max_steps: 1_000_000,
+                log_every: 100,
+                hours: Some(10.0),
+                seed: 0,
+            },
+            Profile::Cpu => Self {
+                net,
+                backbone: Backbone {
+                    depth: Depth::ResNet18,
+                    width: 0.25,
+                },
+                batch: 32,
+                lr: 2e-4,
+                lr_patience: 1500,
+                lr_check_every: 250,
+                lr_decay: 0.1,
+                val_every: 1000,
+                val_frames: 2000,
+                early_stop_rounds: 3,
+                checkpoint_every: 500,
+                max_steps: 60_000,
+                log_every: 50,
+                hours: Some(2.0),
+                seed: 0,
+            },
+        }
+    }
+
+    /// The network's shape.
+    pub fn model(&self) -> ModelConfig {
+        ModelConfig {
+            arch: self.net.arch(),
+            backbone: self.backbone,
+        }
+    }
+
+    /// The settings a resumed run must share with the run it resumes (all
+    /// but the step bound).
+    pub fn same_run(&self, other: &Self) -> bool {
+        Self {
+            max_steps: 0,
+            ..self.clone()
+        } == Self {
+            max_steps: 0,
+            ..other.clone()
+        }
+    }
+}

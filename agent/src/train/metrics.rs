@@ -1,0 +1,231 @@
+//! Training metrics: one JSON object per line (`metrics.jsonl`), and the
+//! loss curves drawn from them (`loss.png`).
+
+use std::io::Write;
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+use sim::map::text;
+use tiny_skia::{Color, Paint, PathBuilder, Pixmap, Rect, Stroke, Transform};
+
+use crate::Error;
+
+/// One line of `metrics.jsonl`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "lowercase")]
+pub enum Record {
+    /// Mean training losses over the last logging interval.
+    Train {
+        /// Step at the end of the interval.
+        step: u64,
+        /// Total loss.
+        loss: f64,
+        /// Control part.
+        control: f64,
+        /// Speed part.
+        speed: f64,
+        /// Mimic part.
+        mimic: f64,
+        /// Learning rate.
+        lr: f64,
+        /// Training steps per second over the interval.
+        steps_per_s: f64,
+    },
+    /// A validation round.
+    Val {
+        /// Step.
+        step: u64,
+        /// The validation metric (control loss, plus the mimic loss for
+        /// the mimic network).
+        loss: f64,
+        /// Its control part.
+        control: f64,
+    },
+}
+
+impl Record {
+    /// The step of the record.
+    pub fn step(&self) -> u64 {
+        match self {
+            Record::Train { step, .. } | Record::Val { step, .. } => *step,
+        }
+    }
+}
+
+fn io(path: &Path) -> impl Fn(std::io::Error) -> Error + '_ {
+    move |e| Error::Io {
+        path: path.to_path_buf(),
+        source: e,
+    }
+}
+
+/// Reads `metrics.jsonl` (missing file: none); a line that does not parse,
+/// such as one cut by a kill, ends the list.
+pub fn read(path: &Path) -> Result<Vec<Record>, Error> {
+    let text = match std::fs::read_to_string(path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
+        Err(e) => return Err(io(path)(e)),
+    };
+    Ok(text
+        .lines()
+        .map_while(|l| serde_json::from_str(l).ok())
+        .collect())
+}
+
+/// Keeps only the records up to `step` (a resumed run rewrites what came
+/// after its checkpoint).
+pub fn truncate(path: &Path, step: u64) -> Result<(), Error> {
+    let kept: Vec<Record> = read(path)?
+        .into_iter()
+        .filter(|r| r.step() <= step)
+        .collect();
+    let mut bytes = Vec::new();
+    for r in &kept {
+        serde_json::to_writer(&mut bytes, r).expect("records serialise");
+        bytes.push(b'\n');
+    }
+    sim::fsutil::write_atomic(path, &bytes).map_err(io(path))
+}
+
+/// Appends one record.
+pub fn append(path: &Path, r: &Record) -> Result<(), Error> {
+    let mut f = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(path)
+        .map_err(io(path))?;
+    let mut line = serde_json::to_vec(r).expect("records serialise");
+    line.push(b'\n');
+    f.write_all(&line).map_err(io(path))
+}
+
+/// Draws training and validation loss against step, log-scaled.
+pub fn plot(records: &[Record], title: &str) -> image::RgbaImage {
+    let (w, h) = (900u32, 480u32);
+    let mut pm = Pixmap::new(w, h).expect("fixed size");
+    pm.fill(Color::WHITE);
+    let (l, r, t, b) = (70.0f32, 880.0f32, 40.0f32, 440.0f32);
+    let black = Color::from_rgba8(30, 30, 30, 255);
+    text::draw(&mut pm, title, l, 10.0, 2.0, black, false);
+    let series = |f: &dyn Fn(&Record) -> Option<f64>| -> Vec<(f64, f64)> {
+        records
+            .iter()
+            .filter_map(|r| f(r).filter(|v| *v > 0.0).map(|v| (r.step() as f64, v)))
+            .collect()
+    };
+    let train = series(&|r| match r {
+        Record::Train { loss, .. } => Some(*loss),
+        _ => None,
+    });
+    let control = series(&|r| match r {
+        Record::Train { control, .. } => Some(*control),
+        _ => None,
+    });
+    let mimic = series(&|r| match r {
+        Record::Train { mimic, .. } => Some(*mimic),
+        _ => None,
+    });
+    let val = series(&|r| match r {
+        Record::Val { loss, .. } => Some(*loss),
+        _ => None,
+    });
+    let all: Vec<&(f64, f64)> = train.iter().chain(&val).chain(&mimic).collect();
+    let mut frame = PathBuilder::new();
+    frame.push_rect(Rect::from_ltrb(l, t, r, b).expect("valid"));
+    let mut paint = Paint::default();
+    paint.set_color(black);
+    let thin = Stroke {
+        width: 1.0,
+        ..Default::default()
+    };
+    pm.stroke_path(
+        &frame.finish().expect("rect"),
+        &paint,
+        &thin,
+        Transform::identity(),
+        None,
+    );
+    if all.is_empty() {
+        text::draw(
+            &mut pm,
+            "no records yet",
+            l + 20.0,
+            t + 20.0,
+            2.0,
+            black,
+            false,
+        );
+        return image::RgbaImage::from_raw(w, h, pm.take()).expect("sizes match");
+    }
+    let x_max = all.iter().map(|p| p.0).fold(1.0, f64::max);
+    let lo = all
+        .iter()
+        .map(|p| p.1.log10())
+        .fold(f64::INFINITY, f64::min)
+        .floor();
+    let hi = all
+        .iter()
+        .map(|p| p.1.log10())
+        .fold(f64::NEG_INFINITY, f64::max)
+        .ceil()
+        .max(lo + 1.0);
+    let px = |s: f64| l + (s / x_max) as f32 * (r - l);
+    let py = |v: f64| b - ((v.log10() - lo) / (hi - lo)) as f32 * (b - t);
+    let mut e = lo;
+    while e <= hi {
+        text::draw(
+            &mut pm,
+            &format!("1e{e}"),
+            8.0,
+            py(10f64.powf(e)) - 6.0,
+            1.5,
+            black,
+            false,
+        );
+        e += 1.0;
+    }
+    text::draw(
+        &mut pm,
+        &format!("step {x_max:.0}"),
+        r - 120.0,
+        b + 12.0,
+        1.5,
+        black,
+        false,
+    );
+    let curves = [
+        (&train, Color::from_rgba8(60, 100, 180, 255), "train"),
+        (&control, Color::from_rgba8(150, 170, 210, 255), "control"),
+        (&mimic, Color::from_rgba8(60, 150, 80, 255), "mimic"),
+        (&val, Color::from_rgba8(220, 120, 40, 255), "validation"),
+    ];
+    let mut key_x = l + 10.0;
+    for (pts, color, name) in curves {
+        if pts.is_empty() {
+            continue;
+        }
+        let mut pb = PathBuilder::new();
+        for (k, (s, v)) in pts.iter().enumerate() {
+            if k == 0 {
+                pb.move_to(px(*s), py(*v));
+            } else {
+                pb.line_to(px(*s), py(*v));
+            }
+        }
+        if pts.len() == 1 {
+            pb.line_to(px(pts[0].0) + 2.0, py(pts[0].1));
+        }
+        paint.set_color(color);
+        let stroke = Stroke {
+            width: 2.0,
+            ..Default::default()
+        };
+        if let Some(path) = pb.finish() {
+            pm.stroke_path(&path, &paint, &stroke, Transform::identity(), None);
+        }
+        text::draw(&mut pm, name, key_x, t + 8.0, 1.5, color, false);
+        key_x += text::width(name, 1.5) + 20.0;
+    }
+    image::RgbaImage::from_raw(w, h, pm.take()).expect("sizes match")
+}

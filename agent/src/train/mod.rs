@@ -1,0 +1,437 @@
+//! The training loop: Adam on the original's losses, the plateau schedule,
+//! validation with early stopping, checkpoints that survive a kill, JSONL
+//! metrics and a loss-curve picture.
+//!
+//! A run lives in one directory:
+//! - `config.ron`: the settings (a resumed run must match them);
+//! - `last.ckpt`: model + optimizer + progress, for resuming;
+//! - `best.ckpt`: the weights at the best validation (what drives and
+//!   what the embeddings are computed with);
+//! - `metrics.jsonl`, `loss.png`.
+
+pub mod config;
+pub mod metrics;
+pub mod schedule;
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use indicatif::{ProgressBar, ProgressStyle};
+use tch::Device;
+
+pub use config::{NetKind, Profile, TrainConfig};
+
+use crate::Error;
+use crate::checkpoint::{self, Pending, Progress};
+use crate::data::loader::{Loader, read_batch};
+use crate::data::{Dataset, Needs};
+use crate::embed::Embeddings;
+use crate::loss::{self, Embeddings as Targets};
+use crate::model::Model;
+use crate::optim::Adam;
+use metrics::Record;
+
+/// Files of a run directory.
+#[derive(Debug, Clone)]
+pub struct RunDir(pub PathBuf);
+
+impl RunDir {
+    /// `config.ron`.
+    pub fn config(&self) -> PathBuf {
+        self.0.join("config.ron")
+    }
+    /// `last.ckpt`.
+    pub fn last(&self) -> PathBuf {
+        self.0.join("last.ckpt")
+    }
+    /// `best.ckpt`.
+    pub fn best(&self) -> PathBuf {
+        self.0.join("best.ckpt")
+    }
+    /// `metrics.jsonl`.
+    pub fn metrics(&self) -> PathBuf {
+        self.0.join("metrics.jsonl")
+    }
+    /// `loss.png`.
+    pub fn plot(&self) -> PathBuf {
+        self.0.join("loss.png")
+    }
+
+    /// Reads `config.ron`.
+    pub fn read_config(&self) -> Result<TrainConfig, Error> {
+        let path = self.config();
+        let text = std::fs::read_to_string(&path).map_err(|e| Error::Io {
+            path: path.clone(),
+            source: e,
+        })?;
+        ron::from_str(&text).map_err(|e| Error::Checkpoint {
+            path,
+            what: format!(
+                "line {}, column {}: {}",
+                e.span.start.line, e.span.start.col, e.code
+            ),
+        })
+    }
+
+    /// The trained model: `best.ckpt`, or `last.ckpt` when no validation
+    /// ran.
+    pub fn load_model(&self, device: Device) -> Result<(TrainConfig, Model, Progress), Error> {
+        let config = self.read_config()?;
+        let path = if self.best().exists() {
+            self.best()
+        } else {
+            self.last()
+        };
+        let ck = checkpoint::load(&path)?;
+        let mut model = Model::new(config.model(), device, config.seed);
+        ck.restore_model(&mut model)?;
+        Ok((config, model, ck.progress))
+    }
+}
+
+/// How to run (not part of the run's identity).
+#[derive(Debug, Clone)]
+pub struct Options {
+    /// Where the tensors live.
+    pub device: Device,
+    /// Show a progress bar.
+    pub progress: bool,
+    /// Stop (with a checkpoint) after this step, as if killed there: for
+    /// tests and for running a fixed budget.
+    pub stop_after: Option<u64>,
+}
+
+/// The mimic targets of a run: embeddings of the training and validation
+/// frames.
+#[derive(Debug)]
+pub struct MimicTargets {
+    /// Of the training frames, by global index.
+    pub train: Embeddings,
+    /// Of the validation frames.
+    pub val: Option<Embeddings>,
+}
+
+/// How a run ended.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Summary {
+    /// Steps done in all.
+    pub steps: u64,
+    /// Mean training loss of the last logging interval.
+    pub last_loss: f64,
+    /// Best validation metric and its step.
+    pub best: Option<(u64, f64)>,
+    /// Early stopping ended the run.
+    pub stopped: bool,
+    /// Steps per second in this process.
+    pub steps_per_s: f64,
+}
+
+fn needs(config: &TrainConfig) -> Needs {
+    match config.net.arch() {
+        crate::model::Arch::Squeeze => Needs {
+            seg: true,
+            rgb: false,
+        },
+        crate::model::Arch::Mimic => Needs {
+            seg: false,
+            rgb: true,
+        },
+    }
+}
+
+/// The dropout stream of step `s`: reseeded every step so a resumed run
+/// draws what the uninterrupted one would have.
+fn seed_step(seed: u64, step: u64) {
+    tch::manual_seed((seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) ^ step) as i64 & i64::MAX);
+}
+
+/// Trains (or resumes) the run in `out`.
+pub fn train(
+    config: &TrainConfig,
+    data: &Dataset,
+    val: Option<&Dataset>,
+    mimic: Option<&MimicTargets>,
+    out: &Path,
+    opts: &Options,
+) -> Result<Summary, Error> {
+    if config.net.mimics() != mimic.is_some() {
+        return Err(Error::Data {
+            path: out.to_path_buf(),
+            what: if config.net.mimics() {
+                "the mimic network needs the squeeze network's embeddings".into()
+            } else {
+                "only the mimic network uses embeddings".into()
+            },
+        });
+    }
+    if let Some(m) = mimic
+        && m.train.len() != data.len()
+    {
+        return Err(Error::Data {
+            path: data.dir.clone(),
+            what: format!("{} frames but {} embeddings", data.len(), m.train.len()),
+        });
+    }
+    let run = RunDir(out.to_path_buf());
+    std::fs::create_dir_all(out).map_err(|e| Error::Io {
+        path: out.to_path_buf(),
+        source: e,
+    })?;
+    let mut model = Model::new(config.model(), opts.device, config.seed);
+    let mut adam = Adam::new(&model.vs, config.lr);
+    let mut progress = Progress {
+        lr: config.lr,
+        ..Default::default()
+    };
+    let mut losses: Vec<f32> = Vec::new();
+    if run.last().exists() {
+        let saved = run.read_config()?;
+        if !saved.same_run(config) {
+            return Err(Error::Checkpoint {
+                path: run.config(),
+                what: "this run was started with other settings; use another --out or the same settings"
+                    .into(),
+            });
+        }
+        let ck = checkpoint::load(&run.last())?;
+        ck.restore_model(&mut model)?;
+        ck.restore_adam(&mut adam)?;
+        progress = ck.progress;
+        losses = ck.losses;
+        adam.lr = progress.lr;
+        metrics::truncate(&run.metrics(), progress.step)?;
+        tracing::info!(step = progress.step, "resuming");
+    } else {
+        let text =
+            ron::ser::to_string_pretty(config, Default::default()).expect("config serialises");
+        sim::fsutil::write_atomic(&run.config(), text.as_bytes()).map_err(|e| Error::Io {
+            path: run.config(),
+            source: e,
+        })?;
+        metrics::truncate(&run.metrics(), 0)?;
+    }
+    let end = opts
+        .stop_after
+        .map_or(config.max_steps, |s| s.min(config.max_steps));
+    let val_set = match val {
+        Some(v) => Some(ValSet::new(v, config, mimic.and_then(|m| m.val.as_ref()))?),
+        None => None,
+    };
+    let bar = if opts.progress {
+        ProgressBar::new(end)
+    } else {
+        ProgressBar::hidden()
+    };
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} steps, {per_sec}, ETA {eta} {msg}",
+        )
+        .expect("valid template"),
+    );
+    bar.set_position(progress.step);
+    let start_step = progress.step;
+    let t0 = Instant::now();
+    let mut last_loss = f64::NAN;
+    let (mut since, mut timed) = (Instant::now(), 0u64);
+    if !progress.stopped && progress.step < end {
+        let loader = Loader::random(
+            data,
+            config.batch,
+            needs(config),
+            config.seed,
+            progress.step,
+            3,
+        )?;
+        while progress.step < end {
+            let batch = loader.next_batch()?;
+            seed_step(config.seed, progress.step);
+            let (input, targets) = batch.to_device(opts.device);
+            let emb = mimic.map(|m| m.train.select(&batch.index_tensor(), opts.device));
+            let pred = model.net.forward_t(&input, true);
+            let l = loss::loss(&pred, &targets, emb.as_ref());
+            adam.zero_grad();
+            l.total.backward();
+            adam.step();
+            progress.step += 1;
+            let total = l.total.double_value(&[]);
+            if !total.is_finite() {
+                return Err(Error::Data {
+                    path: out.to_path_buf(),
+                    what: format!("the loss became {total} at step {}", progress.step),
+                });
+            }
+            losses.push(total as f32);
+            progress.pending.add(total, l.control, l.speed, l.mimic);
+            timed += 1;
+            let s = progress.step;
+            if s.is_multiple_of(config.lr_check_every)
+                && schedule::plateau(&losses, config.lr_patience)
+            {
+                progress.lr *= config.lr_decay;
+                adam.lr = progress.lr;
+                losses.clear();
+                tracing::info!(step = s, lr = progress.lr, "learning rate decayed");
+            }
+            if s.is_multiple_of(config.log_every) || s == config.max_steps {
+                let r = record(&progress.pending, s, progress.lr, since, timed);
+                last_loss = progress.pending.loss / progress.pending.n.max(1) as f64;
+                progress.pending = Pending::default();
+                (since, timed) = (Instant::now(), 0);
+                metrics::append(&run.metrics(), &r)?;
+                bar.set_message(format!("loss {last_loss:.4}, lr {:.1e}", progress.lr));
+            }
+            if let Some(v) = &val_set
+                && s.is_multiple_of(config.val_every)
+            {
+                let (metric, control) = v.evaluate(&model, opts.device)?;
+                metrics::append(
+                    &run.metrics(),
+                    &Record::Val {
+                        step: s,
+                        loss: metric,
+                        control,
+                    },
+                )?;
+                let best = progress
+                    .validations
+                    .iter()
+                    .map(|x| x.1)
+                    .fold(f64::INFINITY, f64::min);
+                progress.validations.push((s, metric));
+                if metric < best {
+                    progress.best_step = Some(s);
+                    checkpoint::save(&run.best(), &model, None, &progress, &[])?;
+                }
+                let hist: Vec<f32> = progress.validations.iter().map(|x| x.1 as f32).collect();
+                if schedule::plateau(&hist, config.early_stop_rounds) {
+                    progress.stopped = true;
+                    tracing::info!(step = s, "early stopping: validation stopped improving");
+                }
+            }
+            if s.is_multiple_of(config.checkpoint_every) || s == end || progress.stopped {
+                save_last(&run, &model, &adam, &progress, &losses)?;
+            }
+            bar.set_position(s);
+            if progress.stopped {
+                break;
+            }
+        }
+    }
+    bar.finish_and_clear();
+    let dt = t0.elapsed().as_secs_f64();
+    let best = progress
+        .best_step
+        .and_then(|b| progress.validations.iter().find(|v| v.0 == b).copied());
+    Ok(Summary {
+        steps: progress.step,
+        last_loss,
+        best,
+        stopped: progress.stopped,
+        steps_per_s: (progress.step - start_step) as f64 / dt.max(1e-9),
+    })
+}
+
+fn save_last(
+    run: &RunDir,
+    model: &Model,
+    adam: &Adam,
+    progress: &Progress,
+    losses: &[f32],
+) -> Result<(), Error> {
+    checkpoint::save(&run.last(), model, Some(adam), progress, losses)?;
+    let records = metrics::read(&run.metrics())?;
+    let title = format!("{} — step {}", run.0.display(), progress.step);
+    metrics::plot(&records, &title)
+        .save(run.plot())
+        .map_err(|e| Error::Data {
+            path: run.plot(),
+            what: e.to_string(),
+        })
+}
+
+/// The metrics line of the interval ending at `step`.
+fn record(p: &Pending, step: u64, lr: f64, since: Instant, steps_timed: u64) -> Record {
+    let n = p.n.max(1) as f64;
+    let dt = since.elapsed().as_secs_f64();
+    Record::Train {
+        step,
+        loss: p.loss / n,
+        control: p.control / n,
+        speed: p.speed / n,
+        mimic: p.mimic / n,
+        lr,
+        steps_per_s: if dt > 0.0 {
+            steps_timed as f64 / dt
+        } else {
+            0.0
+        },
+    }
+}
+
+/// A fixed set of validation frames.
+struct ValSet<'a> {
+    ds: &'a Dataset,
+    indices: Vec<usize>,
+    needs: Needs,
+    batch: usize,
+    embeddings: Option<&'a Embeddings>,
+}
+
+impl<'a> ValSet<'a> {
+    fn new(
+        ds: &'a Dataset,
+        config: &TrainConfig,
+        embeddings: Option<&'a Embeddings>,
+    ) -> Result<Self, Error> {
+        let n = if config.val_frames == 0 {
+            ds.len()
+        } else {
+            config.val_frames.min(ds.len())
+        };
+        let indices = (0..n).map(|k| k * ds.len() / n).collect();
+        if config.net.mimics() && embeddings.is_none() {
+            return Err(Error::Data {
+                path: ds.dir.clone(),
+                what: "the mimic network's validation needs the squeeze embeddings of this set"
+                    .into(),
+            });
+        }
+        if let Some(e) = embeddings
+            && e.len() != ds.len()
+        {
+            return Err(Error::Data {
+                path: ds.dir.clone(),
+                what: format!("{} frames but {} embeddings", ds.len(), e.len()),
+            });
+        }
+        Ok(Self {
+            ds,
+            indices,
+            needs: needs(config),
+            batch: config.batch.max(1),
+            embeddings,
+        })
+    }
+
+    /// (metric, control part), means over the frames, in eval mode.
+    fn evaluate(&self, model: &Model, device: Device) -> Result<(f64, f64), Error> {
+        let mut readers = self.ds.readers()?;
+        let (mut metric, mut control, mut frames) = (0.0, 0.0, 0usize);
+        for chunk in self.indices.chunks(self.batch) {
+            let b = read_batch(self.ds, &mut readers, chunk, self.needs)?;
+            let (input, targets) = b.to_device(device);
+            tch::no_grad(|| {
+                let out = model.net.forward_t(&input, false);
+                let emb: Option<Targets> =
+                    self.embeddings.map(|e| e.select(&b.index_tensor(), device));
+                let l = loss::loss(&out, &targets, emb.as_ref());
+                let n = chunk.len() as f64;
+                metric += (l.control + l.mimic) * n;
+                control += l.control * n;
+                frames += chunk.len();
+            });
+        }
+        let n = frames.max(1) as f64;
+        Ok((metric / n, control / n))
+    }
+}

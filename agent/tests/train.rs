@@ -1,0 +1,230 @@
+//! Training end to end on small data: the loss falls, a killed run resumes
+//! to the same weights, the mimic network trains against cached squeeze
+//! embeddings, and bad inputs are named.
+
+mod common;
+
+use std::path::Path;
+
+use agent::data::Dataset;
+use agent::embed;
+use agent::train::{self, MimicTargets, NetKind, Options, RunDir, metrics};
+use common::{one_thread, tiny_config};
+use tch::{Device, Kind};
+
+fn opts(stop_after: Option<u64>) -> Options {
+    Options {
+        device: Device::Cpu,
+        progress: false,
+        stop_after,
+    }
+}
+
+fn synthetic(dir: &Path) -> Dataset {
+    agent::data::synthetic::write(dir, 2, 40, 7).unwrap();
+    Dataset::open(dir, None).unwrap()
+}
+
+#[test]
+fn checkpoint_round_trip_keeps_outputs_and_refuses_other_networks() {
+    one_thread();
+    let tmp = tempfile::tempdir().unwrap();
+    let ds = synthetic(&tmp.path().join("data"));
+    let run = tmp.path().join("run");
+    train::train(
+        &tiny_config(NetKind::Squeeze, 4, 3),
+        &ds,
+        None,
+        None,
+        &run,
+        &opts(None),
+    )
+    .unwrap();
+    let (cfg, a, p) = RunDir(run.clone()).load_model(Device::Cpu).unwrap();
+    let (_, b, _) = RunDir(run.clone()).load_model(Device::Cpu).unwrap();
+    assert_eq!(p.step, 3);
+    let input = agent::bench::random_input(cfg.net.arch(), 2, Device::Cpu);
+    let (oa, ob) = (
+        a.net.forward_t(&input, false),
+        b.net.forward_t(&input, false),
+    );
+    assert!(oa.branches.equal(&ob.branches));
+
+    // The same run directory with other settings is refused, by name.
+    let mut other = tiny_config(NetKind::Squeeze, 8, 3);
+    other.lr = 5e-4;
+    let e = train::train(&other, &ds, None, None, &run, &opts(None)).unwrap_err();
+    assert!(e.to_string().contains("config.ron"), "{e}");
+
+    // A mimic network cannot load squeeze weights.
+    let ck = agent::checkpoint::load(&RunDir(run.clone()).last()).unwrap();
+    let mut mimic = agent::model::Model::new(
+        common::tiny_model(agent::model::Arch::Mimic),
+        Device::Cpu,
+        0,
+    );
+    let e = ck.restore_model(&mut mimic).unwrap_err();
+    assert!(e.to_string().contains("last.ckpt"), "{e}");
+
+    // A damaged checkpoint is named.
+    let bad = tmp.path().join("bad.ckpt");
+    std::fs::write(&bad, b"not a checkpoint").unwrap();
+    let e = agent::checkpoint::load(&bad).unwrap_err();
+    assert!(e.to_string().contains("bad.ckpt"), "{e}");
+    let e = agent::checkpoint::load(&tmp.path().join("missing.ckpt")).unwrap_err();
+    assert!(e.to_string().contains("no such checkpoint"), "{e}");
+}
+
+#[test]
+fn the_mimic_network_trains_against_cached_squeeze_embeddings() {
+    one_thread();
+    let tmp = tempfile::tempdir().unwrap();
+    let ds = synthetic(&tmp.path().join("data"));
+    let sq = tmp.path().join("squeeze");
+    train::train(
+        &tiny_config(NetKind::Squeeze, 4, 4),
+        &ds,
+        None,
+        None,
+        &sq,
+        &opts(None),
+    )
+    .unwrap();
+    let e = embed::cached(&sq, &ds, Device::Cpu, false).unwrap();
+    assert_eq!(e.len(), ds.len());
+    assert_eq!(e.p.size(), [ds.len() as i64, 512]);
+    let cache = embed::cache_path(&sq, &ds, 4);
+    assert!(cache.exists(), "{}", cache.display());
+    // Read back from the cache: the same numbers.
+    let again = embed::cached(&sq, &ds, Device::Cpu, false).unwrap();
+    assert!(again.p.equal(&e.p) && again.i.equal(&e.i));
+    // The targets of the squeeze network's own frames match its forward.
+    let (_, model, _) = RunDir(sq.clone()).load_model(Device::Cpu).unwrap();
+    let mut readers = ds.readers().unwrap();
+    let needs = agent::data::Needs {
+        seg: true,
+        rgb: false,
+    };
+    let b = agent::data::loader::read_batch(&ds, &mut readers, &[5, 17], needs).unwrap();
+    let out = tch::no_grad(|| model.net.forward_t(&b.to_device(Device::Cpu).0, false));
+    let sel = e.select(&b.index_tensor(), Device::Cpu);
+    assert!(out.p.allclose(&sel.p, 1e-5, 1e-5, false));
+
+    let targets = MimicTargets {
+        train: e,
+        val: None,
+    };
+    let mimic = tmp.path().join("mimic");
+    let s = train::train(
+        &tiny_config(NetKind::Mimic, 4, 4),
+        &ds,
+        None,
+        Some(&targets),
+        &mimic,
+        &opts(None),
+    )
+    .unwrap();
+    assert_eq!(s.steps, 4);
+    let recs = metrics::read(&RunDir(mimic).metrics()).unwrap();
+    assert!(
+        recs.iter()
+            .any(|r| matches!(r, metrics::Record::Train { mimic, .. } if *mimic > 0.0))
+    );
+
+    // Without targets the mimic network refuses to train; SAM-NM needs none.
+    let e = train::train(
+        &tiny_config(NetKind::Mimic, 4, 2),
+        &ds,
+        None,
+        None,
+        &tmp.path().join("x"),
+        &opts(None),
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("embeddings"), "{e}");
+    train::train(
+        &tiny_config(NetKind::SamNm, 4, 2),
+        &ds,
+        None,
+        None,
+        &tmp.path().join("nm"),
+        &opts(None),
+    )
+    .unwrap();
+}
+
+#[test]
+fn validation_keeps_the_best_weights_and_stops_early() {
+    one_thread();
+    let tmp = tempfile::tempdir().unwrap();
+    let ds = synthetic(&tmp.path().join("data"));
+    let val = synthetic(&tmp.path().join("val"));
+    let mut cfg = tiny_config(NetKind::Squeeze, 4, 400);
+    cfg.val_every = 2;
+    cfg.val_frames = 8;
+    cfg.early_stop_rounds = 3;
+    cfg.lr = 0.05; // far too high: validation soon stops improving
+    let run = tmp.path().join("run");
+    let s = train::train(&cfg, &ds, Some(&val), None, &run, &opts(None)).unwrap();
+    assert!(s.stopped, "{s:?}");
+    assert!(s.steps < 400);
+    let (best_step, best) = s.best.unwrap();
+    let recs = metrics::read(&RunDir(run.clone()).metrics()).unwrap();
+    let vals: Vec<(u64, f64)> = recs
+        .iter()
+        .filter_map(|r| match r {
+            metrics::Record::Val { step, loss, .. } => Some((*step, *loss)),
+            _ => None,
+        })
+        .collect();
+    let min = vals.iter().map(|v| v.1).fold(f64::INFINITY, f64::min);
+    assert_eq!(best, min);
+    let (_, _, p) = RunDir(run).load_model(Device::Cpu).unwrap();
+    assert_eq!(
+        p.step, best_step,
+        "best.ckpt holds the best validation's weights"
+    );
+}
+
+#[test]
+fn bad_datasets_are_named() {
+    let tmp = tempfile::tempdir().unwrap();
+    let e = Dataset::open(tmp.path(), None).unwrap_err();
+    assert!(e.to_string().contains("no frames"), "{e}");
+    let dir = tmp.path().join("d");
+    agent::data::synthetic::write(&dir, 1, 5, 1).unwrap();
+    let f = sim::dataset::episode_path(&dir, 0);
+    let bytes = std::fs::read(&f).unwrap();
+    std::fs::write(&f, &bytes[..bytes.len() / 2]).unwrap();
+    let e = Dataset::open(&dir, None).unwrap_err();
+    assert!(e.to_string().contains("episode_00000"), "{e}");
+    assert!(e.to_string().contains("truncated"), "{e}");
+}
+
+#[test]
+fn hours_limit_takes_whole_episodes_in_order() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("d");
+    agent::data::synthetic::write(&dir, 3, 30, 1).unwrap();
+    let all = Dataset::open(&dir, None).unwrap();
+    assert_eq!(all.len(), 90);
+    let some = Dataset::open(&dir, Some(45.0 / 36_000.0)).unwrap();
+    assert_eq!(some.len(), 45);
+    assert_eq!(some.frames[44], (1, 14));
+    assert_ne!(all.fingerprint(), some.fingerprint());
+    let b = agent::data::loader::read_batch(
+        &all,
+        &mut all.readers().unwrap(),
+        &[0, 89],
+        agent::data::Needs {
+            seg: true,
+            rgb: true,
+        },
+    )
+    .unwrap();
+    assert_eq!(b.seg.len(), 2 * 88 * 200);
+    assert_eq!(b.rgb.len(), 2 * 88 * 200 * 3);
+    let (input, t) = b.to_device(Device::Cpu);
+    assert_eq!(input.rgb.unwrap().size(), [2, 3, 88, 200]);
+    assert_eq!(t.branch.kind(), Kind::Int64);
+}
