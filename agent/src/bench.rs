@@ -11,15 +11,7 @@ use crate::loss::{self, Embeddings, Targets};
 use crate::model::{Arch, Input, Model, ModelConfig};
 use crate::optim::Adam;
 
-/// Numeric format of a run.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
-pub enum Precision {
-    /// 32-bit floats (the reference).
-    Fp32,
-    /// Weights, activations and gradients in bfloat16 (AMX/AVX-512 BF16 on
-    /// CPUs that have them).
-    Bf16,
-}
+pub use crate::train::config::Precision;
 
 /// One measurement.
 #[derive(Debug, Clone, Serialize)]

@@ -27,6 +27,7 @@ pub struct Progress {
     pub stopped: bool,
     /// Sums of the losses since the last metrics line, so a run resumed
     /// mid-interval writes the line the uninterrupted run would have.
+    #[serde(default)]
     pub pending: Pending,
 }
 

@@ -101,6 +101,13 @@ struct TrainArgs {
     /// Stop after this step (with a checkpoint), resumable later.
     #[arg(long)]
     stop_after: Option<u64>,
+    /// fp32 (default) or bf16.
+    #[arg(long, value_enum)]
+    precision: Option<Precision>,
+    /// Local file of torchvision-named ResNet weights (e.g. ImageNet) to
+    /// start the backbones from.
+    #[arg(long)]
+    pretrained: Option<PathBuf>,
 }
 
 fn main() -> Result<()> {
@@ -166,6 +173,10 @@ fn train_cmd(a: TrainArgs, device: tch::Device) -> Result<()> {
     if let Some(s) = a.seed {
         cfg.seed = s;
     }
+    if let Some(p) = a.precision {
+        cfg.precision = p;
+    }
+    cfg.pretrained = a.pretrained;
     let data = Dataset::open(&a.data, cfg.hours)?;
     let val = a
         .val

@@ -118,4 +118,8 @@ impl Driver for Policy {
         let [s, t, b] = self.predict(obs, command);
         post_process(s, t, b)
     }
+
+    fn needs_camera(&self) -> bool {
+        true
+    }
 }

@@ -1,6 +1,24 @@
-//! # bench — closed-loop benchmarks (not yet built)
+//! # bench — the paper's benchmarks in closed loop
 //!
-//! This crate will run NoCrash, Traffic-light, Traffic-school and CoRL2017
-//! episodes in closed loop and print the paper's tables (issue 7). Their
-//! pose lists already live in `suites/*.ron` and are routed by
-//! `sim routes`. It exports nothing yet.
+//! Drives any [`sim::driver::Driver`] (the expert, or a trained squeeze or
+//! mimic network) through NoCrash, Traffic-light, Traffic-school and
+//! CoRL2017 in our world, judges every episode by CARLA 0.8.4's rules, and
+//! prints the paper's tables.
+//!
+//! - [`suite`]: suites as RON data (`suites/*.ron`).
+//! - [`judge`]: the per-frame rules (arrival, timeout, collisions, lights,
+//!   lane and off-road infractions).
+//! - [`runner`]: episodes in parallel, one world per worker.
+//! - [`record`]: `episodes.jsonl`, appended per episode, resumable.
+//! - [`table`]: success tables `mean ± std` over repetitions, km per
+//!   infraction.
+//! - [`driver`]: `--driver` values.
+//! - [`published`]: the paper's numbers.
+
+pub mod driver;
+pub mod judge;
+pub mod published;
+pub mod record;
+pub mod runner;
+pub mod suite;
+pub mod table;

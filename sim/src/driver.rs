@@ -54,4 +54,9 @@ pub trait Driver {
     /// The control for this frame, given what the car sees and the route's
     /// high-level command.
     fn act(&mut self, obs: &Observation, command: Command) -> Control;
+    /// Whether `act` needs `obs.camera`: runners render the camera only
+    /// for drivers that look (the expert does not).
+    fn needs_camera(&self) -> bool {
+        false
+    }
 }

@@ -190,6 +190,46 @@ impl Model {
         Self { vs, net }
     }
 
+    /// Loads backbone weights from a local file of named tensors (for
+    /// example ImageNet weights converted from torchvision with
+    /// `{k: v for k, v in resnet34().state_dict().items()}` saved by
+    /// `torch.save` of a dict, or any tch `.ot` / `.safetensors` file) into
+    /// every ResNet of the network, matching torchvision's names
+    /// (`conv1.weight`, `layer1.0.bn1.running_mean`, …).
+    ///
+    /// As the original, the fc is never loaded; a `conv1` whose input
+    /// channels differ (the squeeze network's 6) is skipped. Returns how
+    /// many tensors were copied.
+    pub fn load_backbone(&mut self, path: &std::path::Path) -> Result<usize, crate::Error> {
+        let named = Tensor::load_multi(path).map_err(|e| crate::Error::Checkpoint {
+            path: path.to_path_buf(),
+            what: format!("cannot read backbone weights ({e})"),
+        })?;
+        let prefixes = ["seg.", "rgb_perception.", "rgb_intentions."];
+        let mut vars = self.vs.variables();
+        let mut copied = 0;
+        for (name, src) in &named {
+            if name.starts_with("fc.") {
+                continue;
+            }
+            for pre in prefixes {
+                if let Some(dst) = vars.get_mut(&format!("{pre}{name}"))
+                    && dst.size() == src.size()
+                {
+                    tch::no_grad(|| dst.copy_(src));
+                    copied += 1;
+                }
+            }
+        }
+        if copied == 0 {
+            return Err(crate::Error::Checkpoint {
+                path: path.to_path_buf(),
+                what: "no tensor matched a ResNet variable (expected torchvision names such as layer1.0.conv1.weight)".into(),
+            });
+        }
+        Ok(copied)
+    }
+
     /// Number of trainable scalars.
     pub fn parameters(&self) -> i64 {
         self.vs

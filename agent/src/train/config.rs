@@ -5,6 +5,17 @@ use serde::{Deserialize, Serialize};
 
 use crate::model::{Arch, Backbone, Depth, ModelConfig};
 
+/// Numeric format of a run.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+pub enum Precision {
+    /// 32-bit floats (the reference).
+    #[default]
+    Fp32,
+    /// Weights, activations, gradients and Adam's moments in bfloat16
+    /// (AMX / AVX-512 BF16 on CPUs that have them).
+    Bf16,
+}
+
 /// Which of the paper's networks is trained.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 pub enum NetKind {
@@ -78,6 +89,14 @@ pub struct TrainConfig {
     pub hours: Option<f64>,
     /// Seeds the init, the sampling and the dropout.
     pub seed: u64,
+    /// Numeric format of weights and activations.
+    #[serde(default)]
+    pub precision: Precision,
+    /// Backbone weights loaded before the first step (ImageNet weights
+    /// cannot be downloaded here; the paper's mimic network started from
+    /// them, ours starts from scratch unless this is set).
+    #[serde(default)]
+    pub pretrained: Option<std::path::PathBuf>,
 }
 
 impl TrainConfig {
@@ -103,6 +122,8 @@ impl TrainConfig {
                 log_every: 100,
                 hours: Some(10.0),
                 seed: 0,
+                precision: Precision::Fp32,
+                pretrained: None,
             },
             Profile::Cpu => Self {
                 net,
@@ -123,6 +144,8 @@ impl TrainConfig {
                 log_every: 50,
                 hours: Some(2.0),
                 seed: 0,
+                precision: Precision::Fp32,
+                pretrained: None,
             },
         }
     }

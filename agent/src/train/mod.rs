@@ -19,7 +19,7 @@ use std::time::Instant;
 use indicatif::{ProgressBar, ProgressStyle};
 use tch::Device;
 
-pub use config::{NetKind, Profile, TrainConfig};
+pub use config::{NetKind, Precision, Profile, TrainConfig};
 
 use crate::Error;
 use crate::checkpoint::{self, Pending, Progress};
@@ -84,6 +84,9 @@ impl RunDir {
         };
         let ck = checkpoint::load(&path)?;
         let mut model = Model::new(config.model(), device, config.seed);
+        if config.precision == Precision::Bf16 {
+            model.vs.bfloat16();
+        }
         ck.restore_model(&mut model)?;
         Ok((config, model, ck.progress))
     }
@@ -178,6 +181,13 @@ pub fn train(
         source: e,
     })?;
     let mut model = Model::new(config.model(), opts.device, config.seed);
+    if let Some(w) = &config.pretrained {
+        let n = model.load_backbone(w)?;
+        tracing::info!(tensors = n, file = %w.display(), "backbone weights loaded");
+    }
+    if config.precision == Precision::Bf16 {
+        model.vs.bfloat16();
+    }
     let mut adam = Adam::new(&model.vs, config.lr);
     let mut progress = Progress {
         lr: config.lr,

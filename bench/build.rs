@@ -1,0 +1,2 @@
+//! Build script: libtorch link settings, shared with the agent crate.
+include!("../agent/link.rs");

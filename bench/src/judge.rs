@@ -1,0 +1,255 @@
+//! CARLA 0.8.4's benchmark rules, frame by frame: arrival, timeout,
+//! collision, red-light crossings, and the opposite-lane / off-road
+//! infraction counts (`driving_benchmark.py`, `metrics.py`).
+//!
+//! Units. CARLA accumulates UE4 normal impulses, almost certainly in
+//! kg·cm/s; our world reports N·s (kg·m/s). The thresholds below are
+//! CARLA's divided by 100: a collision ends a NoCrash episode when a
+//! frame adds more than 2 N·s (vehicles, other) or 1.5 N·s (pedestrians),
+//! i.e. practically any real contact, as in CARLA.
+
+use glam::DVec2;
+use serde::{Deserialize, Serialize};
+use sim::world::{Collisions, LightState, Measurements};
+use sim::{Surface, Town};
+
+/// Per-frame collision intensity that fails a NoCrash episode, N·s:
+/// CARLA's threshold / 2, converted from kg·cm/s.
+pub const FAIL_VEHICLES: f64 = 2.0;
+/// Same, pedestrians.
+pub const FAIL_PEDESTRIANS: f64 = 1.5;
+/// Same, everything else.
+pub const FAIL_OTHER: f64 = 2.0;
+/// CARLA records no collision while the ego moves slower than this, m/s.
+pub const MIN_RECORD_SPEED: f64 = 1.0 / 3.6;
+/// Frames ignored after a counted light crossing.
+pub const LIGHT_DEBOUNCE: u32 = 20;
+/// The light must be nearer than this to the ego, m.
+pub const LIGHT_RANGE_M: f64 = 6.0;
+
+/// What a collision was with.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Class {
+    /// An NPC vehicle.
+    Vehicle,
+    /// A pedestrian.
+    Pedestrian,
+    /// Anything else (scenery).
+    Other,
+}
+
+/// How an episode ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum End {
+    /// Within the success distance of the goal.
+    Success,
+    /// Out of time.
+    Timeout,
+    /// A collision ended it (NoCrash).
+    Collision(Class),
+}
+
+/// The rules of one episode.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Rules {
+    /// Arrival distance, m (straight line to the goal).
+    pub success_m: f64,
+    /// Time limit, s.
+    pub timeout_s: f64,
+    /// Whether a collision ends the episode.
+    pub collisions_end: bool,
+}
+
+/// Infraction counts of a finished episode.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Counts {
+    /// Red (or yellow) light crossings.
+    pub red_lights: u32,
+    /// Green light crossings.
+    pub green_lights: u32,
+    /// Opposite-lane infractions (the share rose by > 0.4 within 10 frames).
+    pub otherlane: u32,
+    /// Off-road infractions (> 0.3 within 10 frames).
+    pub offroad: u32,
+    /// Collisions with vehicles, as `metrics.py` counts them.
+    pub vehicle_collisions: u32,
+    /// With pedestrians.
+    pub pedestrian_collisions: u32,
+    /// With anything else.
+    pub other_collisions: u32,
+}
+
+/// Follows one episode.
+#[derive(Clone, Debug)]
+pub struct Judge {
+    rules: Rules,
+    goal: DVec2,
+    light_skip: u32,
+    counts: Counts,
+    offroad: Vec<f64>,
+    otherlane: Vec<f64>,
+    recorded: Collisions,
+    intensity: Vec<[f64; 3]>,
+    driven_m: f64,
+    last: Option<DVec2>,
+    initial_m: Option<f64>,
+    final_m: f64,
+}
+
+/// Counts the frames i where `x[i] − x[i − skip] > threshold`, skipping
+/// `recount` frames after each (CARLA `metrics.py`; its quirk of wrapping
+/// `i − skip` to the end of the episode for the first frames is not kept).
+pub fn count_rises(x: &[f64], threshold: f64, skip: usize, recount: usize) -> u32 {
+    let (mut i, mut n) = (skip, 0);
+    while i < x.len() {
+        if x[i] - x[i - skip] > threshold {
+            n += 1;
+            i += recount.max(1);
+        } else {
+            i += 1;
+        }
+    }
+    n
+}
+
+fn is_junction(town: &Town, p: DVec2) -> bool {
+    matches!(town.surface_at(p), Surface::Junction(_))
+}
+
+/// CARLA's crossing test for one frame: the ego outside a junction, 3 m
+/// ahead along its lane still outside, 5 m ahead inside, and its
+/// approach's light within 6 m. `Some(true)` for red or yellow.
+pub fn light_crossing(town: &Town, m: &Measurements) -> Option<bool> {
+    let ego = m.ego?;
+    if is_junction(town, ego.pos) {
+        return None;
+    }
+    let hit = town.lane_at(ego.pos)?;
+    let (p3, p5) = (ego.pos + hit.dir * 3.0, ego.pos + hit.dir * 5.0);
+    if is_junction(town, p3) || !is_junction(town, p5) {
+        return None;
+    }
+    let light = town.lights().iter().find(|l| l.approach == hit.lane)?;
+    if light.pos.distance(ego.pos) >= LIGHT_RANGE_M {
+        return None;
+    }
+    Some(
+        m.lights
+            .get(light.id)
+            .is_some_and(|s| *s != LightState::Green),
+    )
+}
+
+impl Judge {
+    /// A judge for an episode towards `goal`.
+    pub fn new(rules: Rules, goal: DVec2) -> Self {
+        Self {
+            rules,
+            goal,
+            light_skip: 0,
+            counts: Counts::default(),
+            offroad: Vec::new(),
+            otherlane: Vec::new(),
+            recorded: Collisions::default(),
+            intensity: Vec::new(),
+            driven_m: 0.0,
+            last: None,
+            initial_m: None,
+            final_m: f64::NAN,
+        }
+    }
+
+    /// Judges the frame just stepped; `Some` when the episode is over.
+    pub fn frame(&mut self, town: &Town, m: &Measurements) -> Option<End> {
+        let ego = m.ego?;
+        let dist = ego.pos.distance(self.goal);
+        self.initial_m.get_or_insert(dist);
+        self.final_m = dist;
+        if let Some(p) = self.last {
+            self.driven_m += p.distance(ego.pos);
+        }
+        self.last = Some(ego.pos);
+        self.offroad.push(ego.offroad);
+        self.otherlane.push(ego.otherlane);
+        // Lights.
+        if self.light_skip > 0 {
+            self.light_skip -= 1;
+        } else if let Some(red) = light_crossing(town, m) {
+            if red {
+                self.counts.red_lights += 1;
+            } else {
+                self.counts.green_lights += 1;
+            }
+            self.light_skip = LIGHT_DEBOUNCE;
+        }
+        // Collisions, as the server records them.
+        let mut frame = [0.0; 3];
+        if ego.speed >= MIN_RECORD_SPEED {
+            for (hit, impulse) in &m.hits {
+                let k = match hit {
+                    sim::world::Hit::Vehicle(_) => 0,
+                    sim::world::Hit::Pedestrian(_) => 1,
+                    sim::world::Hit::Other => 2,
+                };
+                frame[k] += impulse.abs();
+            }
+        }
+        self.recorded.vehicles += frame[0];
+        self.recorded.pedestrians += frame[1];
+        self.recorded.other += frame[2];
+        self.intensity.push([
+            self.recorded.vehicles,
+            self.recorded.pedestrians,
+            self.recorded.other,
+        ]);
+        // CARLA's order: arrival, timeout, collision.
+        if dist < self.rules.success_m {
+            return Some(End::Success);
+        }
+        if m.time > self.rules.timeout_s {
+            return Some(End::Timeout);
+        }
+        if self.rules.collisions_end {
+            if frame[0] > FAIL_VEHICLES {
+                return Some(End::Collision(Class::Vehicle));
+            }
+            if frame[1] > FAIL_PEDESTRIANS {
+                return Some(End::Collision(Class::Pedestrian));
+            }
+            if frame[2] > FAIL_OTHER {
+                return Some(End::Collision(Class::Other));
+            }
+        }
+        None
+    }
+
+    /// The infraction counts so far.
+    pub fn counts(&self) -> Counts {
+        let series = |k: usize| -> Vec<f64> { self.intensity.iter().map(|v| v[k]).collect() };
+        Counts {
+            otherlane: count_rises(&self.otherlane, 0.4, 10, 20),
+            offroad: count_rises(&self.offroad, 0.3, 10, 20),
+            vehicle_collisions: count_rises(&series(0), 4.0, 10, 30),
+            pedestrian_collisions: count_rises(&series(1), 3.0, 5, 100),
+            other_collisions: count_rises(&series(2), 4.0, 10, 20),
+            ..self.counts
+        }
+    }
+
+    /// Metres driven.
+    pub fn driven_m(&self) -> f64 {
+        self.driven_m
+    }
+
+    /// Straight-line distance to the goal at the first and the last frame.
+    pub fn distances(&self) -> (f64, f64) {
+        (self.initial_m.unwrap_or(f64::NAN), self.final_m)
+    }
+
+    /// Accumulated collision intensity as recorded (N·s).
+    pub fn intensity(&self) -> Collisions {
+        self.recorded
+    }
+}

@@ -1,0 +1,301 @@
+//! `bench`: the paper's closed-loop benchmarks and tables.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use bench::driver::DriverSpec;
+use bench::published;
+use bench::record::{self, EpisodeRecord, Results};
+use bench::runner::{self, Filter};
+use bench::suite::Suite;
+use bench::table::{self, Score};
+use clap::{Args, Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
+
+#[derive(Parser)]
+#[command(
+    name = "bench",
+    about = "NoCrash, Traffic-light, Traffic-school and CoRL2017 in closed loop"
+)]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// NoCrash: 4 conditions × Empty/Regular/Dense × 25 routes.
+    Nocrash(RunArgs),
+    /// Traffic-light: NoCrash's Empty episodes, judged on red lights.
+    TrafficLight(RunArgs),
+    /// Traffic-school: NoCrash episodes with no red light, opposite-lane or off-road infraction.
+    TrafficSchool(RunArgs),
+    /// CoRL2017: straight, one turn, navigation, navigation with traffic.
+    Corl2017(RunArgs),
+    /// Tables of every driver under a results directory, with the paper's numbers.
+    Report {
+        /// The results directory (`results/`).
+        #[arg(default_value = "results")]
+        dir: PathBuf,
+        /// Markdown file to write (also printed).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+}
+
+#[derive(Args, Clone)]
+struct RunArgs {
+    /// expert, squeeze:RUN_DIR, mimic:RUN_DIR, sam-nm:RUN_DIR or net:RUN_DIR.
+    #[arg(long, default_value = "expert")]
+    driver: DriverSpec,
+    /// Repetitions, each with its own traffic seeds (the paper: 3).
+    #[arg(long, default_value_t = 3)]
+    reps: u32,
+    /// Only these conditions (comma-separated names, e.g. "Training,New town").
+    #[arg(long, value_delimiter = ',')]
+    conditions: Vec<String>,
+    /// Only these traffic tasks (e.g. "Empty,Regular").
+    #[arg(long, value_delimiter = ',')]
+    traffic: Vec<String>,
+    /// Only these route indices, `A..B` (e.g. 0..5).
+    #[arg(long, value_parser = parse_range)]
+    routes: Option<std::ops::Range<usize>>,
+    /// Parallel episodes (default: one per core).
+    #[arg(long)]
+    workers: Option<usize>,
+    /// libtorch threads per worker (network drivers).
+    #[arg(long, default_value_t = 1)]
+    threads: i32,
+    /// Base seed of the traffic.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Where results go.
+    #[arg(long, default_value = "results")]
+    results: PathBuf,
+    /// A suite file to use instead of the built-in one.
+    #[arg(long)]
+    suite: Option<PathBuf>,
+}
+
+fn parse_range(s: &str) -> Result<std::ops::Range<usize>, String> {
+    let (a, b) = s
+        .split_once("..")
+        .ok_or_else(|| format!("'{s}': expected A..B"))?;
+    let a: usize = a.parse().map_err(|_| format!("'{s}': bad start"))?;
+    let b: usize = b.parse().map_err(|_| format!("'{s}': bad end"))?;
+    if a >= b {
+        return Err(format!("'{s}': empty range"));
+    }
+    Ok(a..b)
+}
+
+fn main() -> Result<()> {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "warn".into()),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    match Cli::parse().cmd {
+        Cmd::Nocrash(a) => run_suite("nocrash", a, &[Score::NoCrash], &[]),
+        Cmd::TrafficLight(mut a) => {
+            if !a.traffic.is_empty() && a.traffic.iter().any(|t| !t.eq_ignore_ascii_case("empty")) {
+                bail!("the Traffic-light benchmark is NoCrash's Empty task only");
+            }
+            a.traffic = vec!["Empty".into()];
+            run_suite("nocrash", a, &[Score::TrafficLight], &["Empty"])
+        }
+        Cmd::TrafficSchool(a) => {
+            run_suite("nocrash", a, &[Score::TrafficSchool, Score::NoCrash], &[])
+        }
+        Cmd::Corl2017(a) => run_suite("corl2017", a, &[Score::Success], &[]),
+        Cmd::Report { dir, out } => report(&dir, out.as_deref()),
+    }
+}
+
+fn run_suite(name: &str, a: RunArgs, scores: &[Score], tasks: &[&str]) -> Result<()> {
+    let suite = match &a.suite {
+        Some(p) => Suite::load(p)?,
+        None => Suite::named(name)?,
+    };
+    a.driver.check().map_err(anyhow::Error::msg)?;
+    let filter = Filter {
+        conditions: a.conditions.clone(),
+        tasks: a.traffic.clone(),
+        routes: a.routes.clone(),
+    };
+    let specs = runner::plan(&suite, &filter, a.reps, a.seed);
+    if specs.is_empty() {
+        bail!("no episode matches --conditions/--traffic/--routes");
+    }
+    let dir = a.results.join(name).join(a.driver.name());
+    let results = Results::open(&dir.join("episodes.jsonl"))?;
+    let todo = specs.iter().filter(|s| !results.has(&s.key)).count();
+    let workers = a
+        .workers
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    eprintln!(
+        "{}: {} episodes ({} done before, {} to run) with {} on {} workers → {}",
+        suite.name,
+        specs.len(),
+        specs.len() - todo,
+        todo,
+        a.driver.name(),
+        workers,
+        dir.display()
+    );
+    let bar = ProgressBar::new(todo as u64);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{bar:30} {pos}/{len} episodes [{elapsed_precise}, ETA {eta}] {msg}",
+        )
+        .expect("valid template"),
+    );
+    let tally = std::sync::Mutex::new((0usize, 0usize));
+    let t0 = Instant::now();
+    let spec = a.driver.clone();
+    let threads = a.threads;
+    runner::run(
+        &specs,
+        &suite,
+        &results,
+        workers,
+        &|| spec.build(threads),
+        &|r: &EpisodeRecord| {
+            let mut t = tally.lock().expect("unpoisoned");
+            t.0 += usize::from(r.success);
+            t.1 += 1;
+            bar.set_message(format!("success {}/{}", t.0, t.1));
+            bar.inc(1);
+        },
+    )?;
+    bar.finish_and_clear();
+    let wall = t0.elapsed().as_secs_f64();
+    // Read back everything this driver has for the suite, keep the planned episodes.
+    let wanted: std::collections::BTreeSet<_> = specs.iter().map(|s| s.key.clone()).collect();
+    let recs: Vec<EpisodeRecord> = record::read(results.path())?
+        .into_iter()
+        .filter(|r| wanted.contains(&r.key))
+        .collect();
+    if todo > 0 {
+        let sim_s: f64 = recs.iter().map(|r| r.time_s).sum();
+        eprintln!(
+            "ran {todo} episodes in {wall:.0} s ({:.0}× real time over the whole set)",
+            sim_s / wall.max(1e-9)
+        );
+    }
+    let runs = vec![(a.driver.name(), recs.clone())];
+    let mut md = String::new();
+    for &score in scores {
+        let t = table::table(&suite, score, tasks, &runs);
+        md += &t.markdown(&[]);
+        md += "\n";
+        let stem = format!("{score:?}").to_lowercase();
+        write(&dir.join(format!("{stem}.csv")), t.csv().as_bytes())?;
+        write(
+            &dir.join(format!("{stem}.json")),
+            &serde_json::to_vec_pretty(&t)?,
+        )?;
+    }
+    if scores.contains(&Score::TrafficLight) {
+        md += "**Light crossings on green (CILRS's traffic-light success, %)**\n\n| condition | green share |\n|---|---:|\n";
+        for (c, v) in table::green_share(&suite, &recs, tasks) {
+            md += &format!(
+                "| {c} | {} |\n",
+                v.map_or("no crossing".into(), |v| format!("{v:.1}"))
+            );
+        }
+        md += "\n";
+    }
+    md += &infractions(&recs);
+    write(&dir.join(format!("{name}.md")), md.as_bytes())?;
+    println!("{md}");
+    Ok(())
+}
+
+fn infractions(recs: &[EpisodeRecord]) -> String {
+    let km: f64 = recs.iter().map(|r| r.driven_km).sum();
+    let mut s = format!(
+        "**Km driven per infraction** ({km:.1} km in {} episodes)\n\n| infraction | count | km per |\n|---|---:|---:|\n",
+        recs.len()
+    );
+    for (name, per, n) in table::km_per_infraction(recs) {
+        s += &format!(
+            "| {name} | {n} | {} |\n",
+            if per.is_finite() {
+                format!("{per:.2}")
+            } else {
+                "–".into()
+            }
+        );
+    }
+    s
+}
+
+fn write(path: &Path, bytes: &[u8]) -> Result<()> {
+    sim::fsutil::write_atomic(path, bytes).with_context(|| format!("writing {}", path.display()))
+}
+
+fn report(dir: &Path, out: Option<&Path>) -> Result<()> {
+    let mut md = String::from("# Benchmark report\n\n");
+    let published = published::tables();
+    let mut any = false;
+    for (name, scores) in [
+        (
+            "nocrash",
+            vec![Score::NoCrash, Score::TrafficLight, Score::TrafficSchool],
+        ),
+        ("corl2017", vec![Score::Success]),
+    ] {
+        let suite_dir = dir.join(name);
+        let Ok(entries) = std::fs::read_dir(&suite_dir) else {
+            continue;
+        };
+        let mut runs = Vec::new();
+        let mut names: Vec<PathBuf> = entries.filter_map(|e| e.ok().map(|e| e.path())).collect();
+        names.sort();
+        for d in names {
+            let f = d.join("episodes.jsonl");
+            if f.exists() {
+                let recs = record::read(&f)?;
+                runs.push((
+                    d.file_name()
+                        .unwrap_or_default()
+                        .to_string_lossy()
+                        .into_owned(),
+                    recs,
+                ));
+            }
+        }
+        if runs.is_empty() {
+            continue;
+        }
+        any = true;
+        let suite = Suite::named(name)?;
+        md += &format!("## {}\n\n", suite.name);
+        for score in scores {
+            let (tasks, extra): (&[&str], Vec<(String, Vec<String>)>) = match score {
+                Score::NoCrash => (&[], published::rows(&published.nocrash)),
+                Score::TrafficLight => (&["Empty"], published::rows(&published.traffic_light)),
+                Score::TrafficSchool => (&[], published::rows(&published.traffic_school)),
+                Score::Success => (&[], vec![]),
+            };
+            md += &table::table(&suite, score, tasks, &runs).markdown(&extra);
+            md += "\n";
+        }
+        for (driver, recs) in &runs {
+            md += &format!("_{driver}_ — ");
+            md += &infractions(recs);
+            md += "\n";
+        }
+    }
+    if !any {
+        bail!("{}: no results (run `bench nocrash` first)", dir.display());
+    }
+    if let Some(o) = out {
+        write(o, md.as_bytes())?;
+    }
+    println!("{md}");
+    Ok(())
+}

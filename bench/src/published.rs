@@ -1,0 +1,47 @@
+//! The paper's published numbers (`bench/published.ron`), shown beside
+//! ours by `bench report`.
+
+use serde::Deserialize;
+
+/// One published row: a name and its formatted cells (Mean last).
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+pub struct Published {
+    /// Method, e.g. "SAM (paper)".
+    pub name: String,
+    /// Cells as printed in the paper.
+    pub cells: Vec<String>,
+}
+
+/// The three tables.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+pub struct PublishedTables {
+    /// NoCrash (12 cells + Mean).
+    pub nocrash: Vec<Published>,
+    /// Traffic-light (4 conditions + Mean).
+    pub traffic_light: Vec<Published>,
+    /// Traffic-school (12 cells + Mean).
+    pub traffic_school: Vec<Published>,
+}
+
+/// Parses the file compiled into the binary.
+pub fn tables() -> PublishedTables {
+    ron::from_str(include_str!("../published.ron")).expect("published.ron is valid (tested)")
+}
+
+/// As (name, cells) pairs for [`crate::table::Table::markdown`].
+pub fn rows(list: &[Published]) -> Vec<(String, Vec<String>)> {
+    list.iter()
+        .map(|p| (p.name.clone(), p.cells.clone()))
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn published_tables_parse_with_their_column_counts() {
+        let t = super::tables();
+        assert!(t.nocrash.iter().all(|r| r.cells.len() == 13));
+        assert!(t.traffic_school.iter().all(|r| r.cells.len() == 13));
+        assert!(t.traffic_light.iter().all(|r| r.cells.len() == 5));
+    }
+}

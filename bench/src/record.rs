@@ -1,0 +1,163 @@
+//! Episode results: one JSON line per finished episode in
+//! `results/<suite>/<driver>/episodes.jsonl`, appended as each episode
+//! ends, so a killed run resumes where it stopped and a finished one is
+//! not run again.
+
+use std::collections::BTreeSet;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+
+use serde::{Deserialize, Serialize};
+use sim::world::Collisions;
+
+use crate::judge::{Counts, End};
+
+/// Which episode of a suite run: unique within a results file.
+#[derive(Clone, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+pub struct EpisodeKey {
+    /// Condition name.
+    pub condition: String,
+    /// Task name.
+    pub task: String,
+    /// Weather id.
+    pub weather: u8,
+    /// Index in the task's pose list.
+    pub pose: usize,
+    /// Repetition (each has its own traffic seeds).
+    pub rep: u32,
+}
+
+/// One finished episode.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeRecord {
+    /// Which episode.
+    #[serde(flatten)]
+    pub key: EpisodeKey,
+    /// Town.
+    pub town: String,
+    /// Start spawn point.
+    pub start: usize,
+    /// Goal spawn point.
+    pub goal: usize,
+    /// NPC vehicles.
+    pub vehicles: usize,
+    /// Pedestrians.
+    pub pedestrians: usize,
+    /// Seed of the world.
+    pub seed: u64,
+    /// How it ended.
+    pub end: End,
+    /// Reached the goal in time (and, where collisions end episodes,
+    /// without one).
+    pub success: bool,
+    /// Planned route length, m.
+    pub route_m: f64,
+    /// Time limit, s.
+    pub timeout_s: f64,
+    /// Simulated time at the end, s.
+    pub time_s: f64,
+    /// Straight-line distance to the goal at the start, m.
+    pub initial_distance_m: f64,
+    /// … and at the end.
+    pub final_distance_m: f64,
+    /// Distance driven, km.
+    pub driven_km: f64,
+    /// Infractions.
+    pub counts: Counts,
+    /// Accumulated collision intensity, N·s.
+    pub intensity: Collisions,
+}
+
+/// Why results cannot be read or written.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordError {
+    /// I/O.
+    #[error("{0}: {1}")]
+    Io(PathBuf, #[source] std::io::Error),
+    /// A damaged line (not the last, which a kill may have cut).
+    #[error("{0}:{1}: not an episode record: {2}")]
+    Parse(PathBuf, usize, String),
+}
+
+/// Reads a results file; a cut last line (a kill mid-write) is dropped.
+pub fn read(path: &Path) -> Result<Vec<EpisodeRecord>, RecordError> {
+    let text = match std::fs::read_to_string(path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
+        Err(e) => return Err(RecordError::Io(path.to_path_buf(), e)),
+    };
+    let lines: Vec<&str> = text.lines().collect();
+    let complete = text.ends_with('\n');
+    let mut out = Vec::new();
+    for (i, line) in lines.iter().enumerate() {
+        if line.trim().is_empty() {
+            continue;
+        }
+        match serde_json::from_str(line) {
+            Ok(r) => out.push(r),
+            Err(_) if i + 1 == lines.len() && !complete => break,
+            Err(e) => return Err(RecordError::Parse(path.to_path_buf(), i + 1, e.to_string())),
+        }
+    }
+    Ok(out)
+}
+
+/// An open results file that finished episodes are appended to.
+#[derive(Debug)]
+pub struct Results {
+    path: PathBuf,
+    file: Mutex<std::fs::File>,
+    done: BTreeSet<EpisodeKey>,
+    /// The records already there.
+    pub records: Vec<EpisodeRecord>,
+}
+
+impl Results {
+    /// Opens (or creates) `path`, rewriting it without a cut last line.
+    pub fn open(path: &Path) -> Result<Self, RecordError> {
+        let io = |e| RecordError::Io(path.to_path_buf(), e);
+        if let Some(dir) = path.parent() {
+            std::fs::create_dir_all(dir).map_err(|e| RecordError::Io(dir.to_path_buf(), e))?;
+        }
+        let records = read(path)?;
+        let mut clean = Vec::new();
+        for r in &records {
+            serde_json::to_writer(&mut clean, r).expect("records serialise");
+            clean.push(b'\n');
+        }
+        if std::fs::read(path).map(|b| b != clean).unwrap_or(true) {
+            sim::fsutil::write_atomic(path, &clean).map_err(io)?;
+        }
+        let file = std::fs::OpenOptions::new()
+            .append(true)
+            .open(path)
+            .map_err(io)?;
+        Ok(Self {
+            path: path.to_path_buf(),
+            file: Mutex::new(file),
+            done: records.iter().map(|r| r.key.clone()).collect(),
+            records,
+        })
+    }
+
+    /// Whether `key` is already recorded.
+    pub fn has(&self, key: &EpisodeKey) -> bool {
+        self.done.contains(key)
+    }
+
+    /// Appends one record as a single write, synced.
+    pub fn append(&self, r: &EpisodeRecord) -> Result<(), RecordError> {
+        let mut line = serde_json::to_vec(r).expect("records serialise");
+        line.push(b'\n');
+        let mut f = self.file.lock().expect("no panics while holding it");
+        f.write_all(&line)
+            .and_then(|_| f.sync_data())
+            .map_err(|e| RecordError::Io(self.path.clone(), e))
+    }
+
+    /// The file.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+}

@@ -1,0 +1,229 @@
+//! The runner in closed loop with the expert: episodes are reproducible,
+//! a killed run resumes without re-running what is done, and the tables
+//! are computed as the paper computes them.
+
+use bench::driver::DriverSpec;
+use bench::judge::{Counts, End};
+use bench::record::{self, EpisodeKey, EpisodeRecord, Results};
+use bench::runner::{self, Filter};
+use bench::suite::Suite;
+use bench::table::{self, Score};
+
+fn quick() -> (Suite, Vec<runner::EpisodeSpec>) {
+    let suite = Suite::named("nocrash").unwrap();
+    let filter = Filter {
+        conditions: vec!["Training".into()],
+        tasks: vec!["Empty".into()],
+        routes: Some(3..5),
+    };
+    let mut specs = runner::plan(&suite, &filter, 1, 0);
+    specs.truncate(3);
+    (suite, specs)
+}
+
+#[test]
+fn the_expert_runs_episodes_reproducibly_and_a_killed_run_resumes() {
+    let (suite, specs) = quick();
+    assert_eq!(specs.len(), 3);
+    let tmp = tempfile::tempdir().unwrap();
+    let path = tmp.path().join("episodes.jsonl");
+    let make = || DriverSpec::Expert.build(1);
+    let results = Results::open(&path).unwrap();
+    assert_eq!(
+        runner::run(&specs, &suite, &results, 2, &make, &|_| {}).unwrap(),
+        3
+    );
+    drop(results);
+    let first = record::read(&path).unwrap();
+    assert_eq!(first.len(), 3);
+    for r in &first {
+        assert!(
+            r.route_m > 50.0 && r.time_s > 5.0 && r.driven_km > 0.03,
+            "{r:?}"
+        );
+        assert!((r.timeout_s - (0.72 * r.route_m + 20.0)).abs() < 1e-6);
+    }
+    assert!(
+        first.iter().any(|r| r.success),
+        "the expert reached no goal: {first:?}"
+    );
+
+    // A kill mid-write: the last line is cut in half.
+    let text = std::fs::read_to_string(&path).unwrap();
+    let cut = text.len() - text.lines().last().unwrap().len() / 2 - 1;
+    std::fs::write(&path, &text[..cut]).unwrap();
+    let results = Results::open(&path).unwrap();
+    assert_eq!(results.records.len(), 2);
+    // Resuming runs only the lost episode, and it comes out the same.
+    assert_eq!(
+        runner::run(&specs, &suite, &results, 2, &make, &|_| {}).unwrap(),
+        1
+    );
+    drop(results);
+    let mut again = record::read(&path).unwrap();
+    let mut first = first;
+    let by_key = |a: &EpisodeRecord, b: &EpisodeRecord| a.key.cmp(&b.key);
+    again.sort_by(by_key);
+    first.sort_by(by_key);
+    assert_eq!(again, first);
+    // Nothing left to do.
+    let results = Results::open(&path).unwrap();
+    assert_eq!(
+        runner::run(&specs, &suite, &results, 2, &make, &|_| {}).unwrap(),
+        0
+    );
+}
+
+#[test]
+fn a_damaged_middle_line_is_named() {
+    let tmp = tempfile::tempdir().unwrap();
+    let path = tmp.path().join("episodes.jsonl");
+    std::fs::write(&path, "{\"nonsense\": 1}\n{}\n").unwrap();
+    let e = Results::open(&path).unwrap_err().to_string();
+    assert!(e.contains("episodes.jsonl:1"), "{e}");
+}
+
+fn rec(
+    condition: &str,
+    task: &str,
+    rep: u32,
+    pose: usize,
+    success: bool,
+    counts: Counts,
+) -> EpisodeRecord {
+    EpisodeRecord {
+        key: EpisodeKey {
+            condition: condition.into(),
+            task: task.into(),
+            weather: 1,
+            pose,
+            rep,
+        },
+        town: "Town01".into(),
+        start: 0,
+        goal: 1,
+        vehicles: 0,
+        pedestrians: 0,
+        seed: 0,
+        end: if success { End::Success } else { End::Timeout },
+        success,
+        route_m: 100.0,
+        timeout_s: 92.0,
+        time_s: 30.0,
+        initial_distance_m: 90.0,
+        final_distance_m: 1.0,
+        driven_km: 0.1,
+        counts,
+        intensity: Default::default(),
+    }
+}
+
+#[test]
+fn table_numbers_on_a_hand_made_results_file() {
+    let suite = Suite::named("nocrash").unwrap();
+    let red = Counts {
+        red_lights: 1,
+        ..Default::default()
+    };
+    let lane = Counts {
+        otherlane: 1,
+        ..Default::default()
+    };
+    let none = Counts::default();
+    // Training/Empty: rep 0 → 3 of 4 succeed (75 %), rep 1 → 2 of 4 (50 %).
+    let mut recs = vec![
+        rec("Training", "Empty", 0, 0, true, none),
+        rec("Training", "Empty", 0, 1, true, red),
+        rec("Training", "Empty", 0, 2, true, lane),
+        rec("Training", "Empty", 0, 3, false, none),
+        rec("Training", "Empty", 1, 0, true, none),
+        rec("Training", "Empty", 1, 1, true, none),
+        rec("Training", "Empty", 1, 2, false, none),
+        rec("Training", "Empty", 1, 3, false, none),
+    ];
+    // New town/Dense, one rep: 1 of 2.
+    recs.push(rec("New town", "Dense", 0, 0, true, none));
+    recs.push(rec("New town", "Dense", 0, 1, false, none));
+    let runs = vec![("hand".to_string(), recs.clone())];
+    let t = table::table(&suite, Score::NoCrash, &[], &runs);
+    assert_eq!(t.columns.len(), 12);
+    let cell = t.rows[0].cells[0].unwrap();
+    assert_eq!(cell.mean, 62.5);
+    // Sample std of (75, 50): 17.68.
+    assert!((cell.std.unwrap() - 17.677_669).abs() < 1e-5);
+    assert_eq!(cell.episodes, 8);
+    let dense = t.rows[0].cells[8].unwrap();
+    assert_eq!((dense.mean, dense.std), (50.0, None));
+    assert!(t.rows[0].cells[1].is_none());
+    // No repetition has every cell: no Mean.
+    assert!(t.rows[0].mean.is_none());
+    // Traffic-light: the red crossing fails pose 1 of rep 0 → 50 %, 50 %.
+    let tl = table::table(&suite, Score::TrafficLight, &["Empty"], &runs);
+    assert_eq!(tl.columns.len(), 4);
+    assert_eq!(tl.rows[0].cells[0].unwrap().mean, 50.0);
+    // Traffic-school: the lane infraction fails one more → 25 %, 50 %.
+    let ts = table::table(&suite, Score::TrafficSchool, &[], &runs);
+    assert_eq!(ts.rows[0].cells[0].unwrap().mean, 37.5);
+    let md = t.markdown(&[]);
+    assert!(md.contains("| hand | 62 ± 18 |"), "{md}");
+    assert!(t.csv().contains("hand,Training,Empty,62.50,17.68,2,8"));
+    // km per infraction: 1 km in all, one red light, one lane infraction.
+    let km = table::km_per_infraction(&recs);
+    let red_row = km.iter().find(|r| r.0 == "red light").unwrap();
+    assert!((red_row.1 - 1.0).abs() < 1e-9 && red_row.2 == 1);
+}
+
+#[test]
+fn the_mean_column_averages_cells_per_repetition() {
+    let mut suite = Suite::named("nocrash").unwrap();
+    suite.benchmark.conditions.truncate(1);
+    suite.benchmark.tasks.truncate(2);
+    let none = Counts::default();
+    let recs = vec![
+        rec("Training", "Empty", 0, 0, true, none),
+        rec("Training", "Regular", 0, 0, false, none),
+        rec("Training", "Empty", 1, 0, true, none),
+        rec("Training", "Regular", 1, 0, true, none),
+    ];
+    let t = table::table(&suite, Score::NoCrash, &[], &[("x".into(), recs)]);
+    let m = t.rows[0].mean.unwrap();
+    // Rep 0: (100 + 0) / 2 = 50; rep 1: 100 → 75 ± 35.36.
+    assert_eq!(m.mean, 75.0);
+    assert!((m.std.unwrap() - 35.355_339).abs() < 1e-5);
+}
+
+#[test]
+fn suites_are_checked_with_file_and_place() {
+    let p = std::path::Path::new("my_suite.ron");
+    let e = Suite::parse("(name: \"x\", poses: {}, benchmark: (", p)
+        .unwrap_err()
+        .to_string();
+    assert!(e.starts_with("my_suite.ron:1:"), "{e}");
+    let src = std::fs::read_to_string(sim::assets::suite_path("nocrash"))
+        .unwrap()
+        .replace("weathers: [10, 14]", "weathers: [10, 15]");
+    let e = Suite::parse(&src, p).unwrap_err().to_string();
+    assert!(e.contains("CARLA ids 1..14"), "{e}");
+    let src = std::fs::read_to_string(sim::assets::suite_path("nocrash"))
+        .unwrap()
+        .replacen("poses: \"navigation\"", "poses: \"navigashun\"", 1);
+    let e = Suite::parse(&src, p).unwrap_err().to_string();
+    assert!(e.contains("no pose list 'navigashun'"), "{e}");
+    // Both shipped suites load, with the protocol's episode counts.
+    let nc = Suite::named("nocrash").unwrap();
+    assert_eq!(runner::plan(&nc, &Filter::default(), 1, 0).len(), 900);
+    let corl = Suite::named("corl2017").unwrap();
+    assert_eq!(runner::plan(&corl, &Filter::default(), 1, 0).len(), 1200);
+}
+
+#[test]
+fn driver_names_parse_and_bad_ones_are_explained() {
+    assert_eq!("expert".parse::<DriverSpec>().unwrap(), DriverSpec::Expert);
+    let d: DriverSpec = "mimic:runs/my run".parse().unwrap();
+    assert_eq!(d.name(), "mimic-my_run");
+    let e = "pilot".parse::<DriverSpec>().unwrap_err();
+    assert!(e.contains("squeeze:RUN_DIR"), "{e}");
+    let missing: DriverSpec = "squeeze:/nowhere/run".parse().unwrap();
+    let e = missing.check().unwrap_err();
+    assert!(e.contains("/nowhere/run"), "{e}");
+}
