@@ -67,6 +67,9 @@ pub struct Rules {
 pub struct Counts {
     /// Red (or yellow) light crossings.
     pub red_lights: u32,
+    /// Of those, on yellow.
+    #[serde(default)]
+    pub yellow_lights: u32,
     /// Green light crossings.
     pub green_lights: u32,
     /// Opposite-lane infractions (the share rose by > 0.4 within 10 frames).
@@ -87,6 +90,8 @@ pub struct Judge {
     rules: Rules,
     goal: DVec2,
     light_skip: u32,
+    /// The zone the ego was in last frame: light id, lane direction, position.
+    zone: Option<(usize, DVec2, DVec2)>,
     counts: Counts,
     offroad: Vec<f64>,
     otherlane: Vec<f64>,
@@ -118,10 +123,10 @@ fn is_junction(town: &Town, p: DVec2) -> bool {
     matches!(town.surface_at(p), Surface::Junction(_))
 }
 
-/// CARLA's crossing test for one frame: the ego outside a junction, 3 m
-/// ahead along its lane still outside, 5 m ahead inside, and its
-/// approach's light within 6 m. `Some(true)` for red or yellow.
-pub fn light_crossing(town: &Town, m: &Measurements) -> Option<bool> {
+/// CARLA's crossing zone for one frame: the ego outside a junction, the
+/// point 3 m ahead along its lane still outside and the point 5 m ahead
+/// inside, and its approach's light post within 6 m. The light's id.
+pub fn crossing_zone(town: &Town, m: &Measurements) -> Option<(usize, DVec2)> {
     let ego = m.ego?;
     if is_junction(town, ego.pos) {
         return None;
@@ -135,11 +140,13 @@ pub fn light_crossing(town: &Town, m: &Measurements) -> Option<bool> {
     if light.pos.distance(ego.pos) >= LIGHT_RANGE_M {
         return None;
     }
-    Some(
-        m.lights
-            .get(light.id)
-            .is_some_and(|s| *s != LightState::Green),
-    )
+    Some((light.id, hit.dir))
+}
+
+/// In the crossing zone this frame: `Some(true)` when its light is red or
+/// yellow (CARLA counts yellow as red).
+pub fn light_crossing(town: &Town, m: &Measurements) -> Option<bool> {
+    crossing_zone(town, m).map(|(id, _)| m.lights.get(id).is_some_and(|s| *s != LightState::Green))
 }
 
 impl Judge {
@@ -149,6 +156,7 @@ impl Judge {
             rules,
             goal,
             light_skip: 0,
+            zone: None,
             counts: Counts::default(),
             offroad: Vec::new(),
             otherlane: Vec::new(),
@@ -173,17 +181,29 @@ impl Judge {
         self.last = Some(ego.pos);
         self.offroad.push(ego.offroad);
         self.otherlane.push(ego.otherlane);
-        // Lights.
+        // Lights. CARLA counts at the first frame in the zone; a car that
+        // stops for a red light inside the zone (ours stop at the stop line,
+        // which is the junction's edge) would be counted red, and again every
+        // 20 frames while it waits. So the crossing is registered when the
+        // car leaves the zone towards the junction, with the light's state
+        // at that frame.
+        let zone = crossing_zone(town, m);
         if self.light_skip > 0 {
             self.light_skip -= 1;
-        } else if let Some(red) = light_crossing(town, m) {
-            if red {
+        } else if let Some((id, dir, at)) = self.zone
+            && zone.is_none_or(|z| z.0 != id)
+            && (ego.pos - at).dot(dir) > 0.0
+        {
+            let state = m.lights.get(id).copied().unwrap_or(LightState::Green);
+            if state != LightState::Green {
                 self.counts.red_lights += 1;
+                self.counts.yellow_lights += u32::from(state == LightState::Yellow);
             } else {
                 self.counts.green_lights += 1;
             }
             self.light_skip = LIGHT_DEBOUNCE;
         }
+        self.zone = zone.map(|(id, dir)| (id, dir, ego.pos));
         // Collisions, as the server records them.
         let mut frame = [0.0; 3];
         if ego.speed >= MIN_RECORD_SPEED {

@@ -162,6 +162,12 @@ fn red_green_and_yellow_crossings_counted_once() {
     assert_eq!(crossings(&light_frames(LightState::Green, 4.0)), (0, 1));
     // Yellow counts as red, as in CARLA 0.8.4.
     assert_eq!(crossings(&light_frames(LightState::Yellow, 4.0)), (1, 0));
+    let town = town01();
+    let mut j = Judge::new(rules(), FAR);
+    for m in &light_frames(LightState::Yellow, 4.0) {
+        j.frame(&town, m);
+    }
+    assert_eq!(j.counts().yellow_lights, 1);
 }
 
 #[test]
@@ -181,18 +187,45 @@ fn the_crossing_zone_is_3_to_5_m_before_the_junction() {
 }
 
 #[test]
-fn a_car_waiting_in_the_zone_is_counted_again_every_20_frames() {
+fn a_car_waiting_in_the_zone_for_red_and_leaving_on_green_crossed_on_green() {
     let town = town01();
     let (id, p, yaw) = before_light(&town, 4.0);
+    let dir = DVec2::new(yaw.cos(), yaw.sin());
     let mut j = Judge::new(rules(), FAR);
-    for k in 0..45 {
+    let lights = |s: LightState| {
+        let mut v = vec![LightState::Green; town.lights().len()];
+        v[id] = s;
+        v
+    };
+    // 60 frames waiting on red, inside the zone.
+    for k in 0..60 {
         let mut m = frame(0.1 * k as f64, p, yaw, 0.0);
-        m.lights = vec![LightState::Green; town.lights().len()];
+        m.lights = lights(LightState::Red);
+        assert_eq!(j.frame(&town, &m), None);
+    }
+    assert_eq!(j.counts().red_lights, 0, "waiting is not crossing");
+    // Green: it drives on, 1 m per frame.
+    for k in 1..10 {
+        let mut m = frame(6.0 + 0.1 * k as f64, p + dir * k as f64, yaw, 5.0);
+        m.lights = lights(LightState::Green);
+        j.frame(&town, &m);
+    }
+    assert_eq!((j.counts().red_lights, j.counts().green_lights), (0, 1));
+}
+
+#[test]
+fn a_car_that_backs_out_of_the_zone_crossed_nothing() {
+    let town = town01();
+    let (id, p, yaw) = before_light(&town, 4.0);
+    let dir = DVec2::new(yaw.cos(), yaw.sin());
+    let mut j = Judge::new(rules(), FAR);
+    for k in 0..10 {
+        let mut m = frame(0.1 * k as f64, p - dir * (k as f64 * 0.5), yaw, 1.0);
+        m.lights = vec![LightState::Red; town.lights().len()];
         m.lights[id] = LightState::Red;
         j.frame(&town, &m);
     }
-    // Frames 0, 21 and 42: CARLA's debounce, consequence and all.
-    assert_eq!(j.counts().red_lights, 3);
+    assert_eq!((j.counts().red_lights, j.counts().green_lights), (0, 0));
 }
 
 fn excursion(shares: &[f64], otherlane: bool) -> (u32, u32) {
