@@ -14,6 +14,7 @@
 //!   infraction.
 //! - [`driver`]: `--driver` values.
 //! - [`published`]: the paper's numbers.
+//! - [`video`]: bird's-eye and camera GIFs of chosen episodes.
 
 pub mod driver;
 pub mod judge;
@@ -22,3 +23,4 @@ pub mod record;
 pub mod runner;
 pub mod suite;
 pub mod table;
+pub mod video;

@@ -76,6 +76,9 @@ struct RunArgs {
     /// A suite file to use instead of the built-in one.
     #[arg(long)]
     suite: Option<PathBuf>,
+    /// Bird's-eye and camera GIFs (last 30 s) of: failures, all or none.
+    #[arg(long, value_enum, default_value = "failures")]
+    videos: bench::video::Videos,
 }
 
 fn parse_range(s: &str) -> Result<std::ops::Range<usize>, String> {
@@ -156,12 +159,15 @@ fn run_suite(name: &str, a: RunArgs, scores: &[Score], tasks: &[&str]) -> Result
     let t0 = Instant::now();
     let spec = a.driver.clone();
     let threads = a.threads;
+    let video_dir = dir.join("videos");
     runner::run(
         &specs,
         &suite,
         &results,
         workers,
         &|| spec.build(threads),
+        a.videos,
+        &video_dir,
         &|r: &EpisodeRecord| {
             let mut t = tally.lock().expect("unpoisoned");
             t.0 += usize::from(r.success);
@@ -176,7 +182,7 @@ fn run_suite(name: &str, a: RunArgs, scores: &[Score], tasks: &[&str]) -> Result
     let wanted: std::collections::BTreeSet<_> = specs.iter().map(|s| s.key.clone()).collect();
     let recs: Vec<EpisodeRecord> = record::read(results.path())?
         .into_iter()
-        .filter(|r| wanted.contains(&r.key))
+        .filter(|r| wanted.contains(&r.spec.key))
         .collect();
     if todo > 0 {
         let sim_s: f64 = recs.iter().map(|r| r.time_s).sum();

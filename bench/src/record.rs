@@ -28,10 +28,10 @@ pub struct EpisodeKey {
     pub rep: u32,
 }
 
-/// One finished episode.
+/// One episode to run: its key and the world it is driven in.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct EpisodeRecord {
-    /// Which episode.
+pub struct EpisodeSpec {
+    /// Its key in the results.
     #[serde(flatten)]
     pub key: EpisodeKey,
     /// Town.
@@ -44,8 +44,16 @@ pub struct EpisodeRecord {
     pub vehicles: usize,
     /// Pedestrians.
     pub pedestrians: usize,
-    /// Seed of the world.
+    /// World seed.
     pub seed: u64,
+}
+
+/// One finished episode.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeRecord {
+    /// Which episode, and its world.
+    #[serde(flatten)]
+    pub spec: EpisodeSpec,
     /// How it ended.
     pub end: End,
     /// Reached the goal in time (and, where collisions end episodes,
@@ -136,7 +144,7 @@ impl Results {
         Ok(Self {
             path: path.to_path_buf(),
             file: Mutex::new(file),
-            done: records.iter().map(|r| r.key.clone()).collect(),
+            done: records.iter().map(|r| r.spec.key.clone()).collect(),
             records,
         })
     }

@@ -13,27 +13,9 @@ use sim::weather::Weather;
 use sim::world::Scenario;
 
 use crate::judge::{End, Judge, Rules};
+pub use crate::record::EpisodeSpec;
 use crate::record::{EpisodeKey, EpisodeRecord, Results};
 use crate::suite::Suite;
-
-/// One episode to run.
-#[derive(Clone, Debug, PartialEq)]
-pub struct EpisodeSpec {
-    /// Its key in the results.
-    pub key: EpisodeKey,
-    /// Town.
-    pub town: String,
-    /// Start and goal spawn points.
-    pub start: usize,
-    /// Goal.
-    pub goal: usize,
-    /// NPC vehicles.
-    pub vehicles: usize,
-    /// Pedestrians.
-    pub pedestrians: usize,
-    /// World seed.
-    pub seed: u64,
-}
 
 /// Which part of a suite to run.
 #[derive(Clone, Debug, Default)]
@@ -184,13 +166,7 @@ pub fn run_episode(
     };
     let (initial, last) = judge.distances();
     Ok(EpisodeRecord {
-        key: spec.key.clone(),
-        town: town.name().to_string(),
-        start: spec.start,
-        goal: spec.goal,
-        vehicles: spec.vehicles,
-        pedestrians: spec.pedestrians,
-        seed: spec.seed,
+        spec: spec.clone(),
         end,
         success: end == End::Success,
         route_m,
@@ -237,13 +213,17 @@ impl Assets {
 
 /// Runs the episodes of `specs` not yet in `results`, on `workers`
 /// threads, each with its own driver from `make_driver`; `on_done` sees
-/// every finished record.
+/// every finished record. Episodes `videos` wants are replayed into GIFs
+/// under `video_dir`.
+#[allow(clippy::too_many_arguments)]
 pub fn run(
     specs: &[EpisodeSpec],
     suite: &Suite,
     results: &Results,
     workers: usize,
     make_driver: &(dyn Fn() -> Result<Box<dyn Driver>, String> + Sync),
+    videos: crate::video::Videos,
+    video_dir: &std::path::Path,
     on_done: &(dyn Fn(&EpisodeRecord) + Sync),
 ) -> Result<usize, RunError> {
     let pending: Vec<&EpisodeSpec> = specs.iter().filter(|s| !results.has(&s.key)).collect();
@@ -273,22 +253,25 @@ pub fn run(
                     let Some(spec) = pending.get(i) else { return };
                     let town = assets.towns[&spec.town].clone();
                     let weather = &assets.weathers[&spec.key.weather];
-                    let camera = if driver.needs_camera() {
+                    let looks = driver.needs_camera();
+                    if looks || videos != crate::video::Videos::None {
                         if renderer.is_none() {
                             match Renderer::new() {
                                 Ok(r) => renderer = Some(r),
                                 Err(e) => return fail(e.into()),
                             }
                         }
-                        let r = renderer.as_mut().expect("just made");
                         if !scenes.contains_key(&spec.town) {
-                            match r.prepare(&town) {
+                            match renderer.as_mut().expect("just made").prepare(&town) {
                                 Ok(s) => {
                                     scenes.insert(spec.town.clone(), s);
                                 }
                                 Err(e) => return fail(e.into()),
                             }
                         }
+                    }
+                    let camera = if looks {
+                        let r = renderer.as_mut().expect("made above");
                         Some(Camera {
                             renderer: r,
                             scene: &scenes[&spec.town],
@@ -296,8 +279,32 @@ pub fn run(
                     } else {
                         None
                     };
-                    match run_episode(spec, suite, town, weather, driver.as_mut(), camera, None) {
+                    match run_episode(
+                        spec,
+                        suite,
+                        town.clone(),
+                        weather,
+                        driver.as_mut(),
+                        camera,
+                        None,
+                    ) {
                         Ok(rec) => {
+                            if videos.wants(&rec) {
+                                let r = renderer.as_mut().expect("made above");
+                                let scene = &scenes[&spec.town];
+                                if let Err(e) = crate::video::record(
+                                    spec,
+                                    suite,
+                                    town,
+                                    weather,
+                                    driver.as_mut(),
+                                    r,
+                                    scene,
+                                    video_dir,
+                                ) {
+                                    return fail(e);
+                                }
+                            }
                             if let Err(e) = results.append(&rec) {
                                 return fail(e.into());
                             }

@@ -137,9 +137,9 @@ pub fn table(
             for r in recs {
                 if let Some(col) = columns
                     .iter()
-                    .position(|(c, t)| *c == r.key.condition && *t == r.key.task)
+                    .position(|(c, t)| *c == r.spec.key.condition && *t == r.spec.key.task)
                 {
-                    let e = tally.entry((col, r.key.rep)).or_default();
+                    let e = tally.entry((col, r.spec.key.rep)).or_default();
                     e.0 += usize::from(score.passes(r));
                     e.1 += 1;
                 }
@@ -264,8 +264,8 @@ pub fn green_share(
             let (g, r) = recs
                 .iter()
                 .filter(|e| {
-                    e.key.condition == c.name
-                        && (tasks.is_empty() || tasks.contains(&e.key.task.as_str()))
+                    e.spec.key.condition == c.name
+                        && (tasks.is_empty() || tasks.contains(&e.spec.key.task.as_str()))
                 })
                 .fold((0u64, 0u64), |(g, r), e| {
                     (

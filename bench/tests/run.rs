@@ -4,10 +4,11 @@
 
 use bench::driver::DriverSpec;
 use bench::judge::{Counts, End};
-use bench::record::{self, EpisodeKey, EpisodeRecord, Results};
+use bench::record::{self, EpisodeKey, EpisodeRecord, EpisodeSpec, Results};
 use bench::runner::{self, Filter};
 use bench::suite::Suite;
 use bench::table::{self, Score};
+use bench::video::Videos;
 
 fn quick() -> (Suite, Vec<runner::EpisodeSpec>) {
     let suite = Suite::named("nocrash").unwrap();
@@ -30,7 +31,17 @@ fn the_expert_runs_episodes_reproducibly_and_a_killed_run_resumes() {
     let make = || DriverSpec::Expert.build(1);
     let results = Results::open(&path).unwrap();
     assert_eq!(
-        runner::run(&specs, &suite, &results, 2, &make, &|_| {}).unwrap(),
+        runner::run(
+            &specs,
+            &suite,
+            &results,
+            2,
+            &make,
+            Videos::None,
+            tmp.path(),
+            &|_| {}
+        )
+        .unwrap(),
         3
     );
     drop(results);
@@ -56,20 +67,40 @@ fn the_expert_runs_episodes_reproducibly_and_a_killed_run_resumes() {
     assert_eq!(results.records.len(), 2);
     // Resuming runs only the lost episode, and it comes out the same.
     assert_eq!(
-        runner::run(&specs, &suite, &results, 2, &make, &|_| {}).unwrap(),
+        runner::run(
+            &specs,
+            &suite,
+            &results,
+            2,
+            &make,
+            Videos::None,
+            tmp.path(),
+            &|_| {}
+        )
+        .unwrap(),
         1
     );
     drop(results);
     let mut again = record::read(&path).unwrap();
     let mut first = first;
-    let by_key = |a: &EpisodeRecord, b: &EpisodeRecord| a.key.cmp(&b.key);
+    let by_key = |a: &EpisodeRecord, b: &EpisodeRecord| a.spec.key.cmp(&b.spec.key);
     again.sort_by(by_key);
     first.sort_by(by_key);
     assert_eq!(again, first);
     // Nothing left to do.
     let results = Results::open(&path).unwrap();
     assert_eq!(
-        runner::run(&specs, &suite, &results, 2, &make, &|_| {}).unwrap(),
+        runner::run(
+            &specs,
+            &suite,
+            &results,
+            2,
+            &make,
+            Videos::None,
+            tmp.path(),
+            &|_| {}
+        )
+        .unwrap(),
         0
     );
 }
@@ -92,19 +123,21 @@ fn rec(
     counts: Counts,
 ) -> EpisodeRecord {
     EpisodeRecord {
-        key: EpisodeKey {
-            condition: condition.into(),
-            task: task.into(),
-            weather: 1,
-            pose,
-            rep,
+        spec: EpisodeSpec {
+            key: EpisodeKey {
+                condition: condition.into(),
+                task: task.into(),
+                weather: 1,
+                pose,
+                rep,
+            },
+            town: "Town01".into(),
+            start: 0,
+            goal: 1,
+            vehicles: 0,
+            pedestrians: 0,
+            seed: 0,
         },
-        town: "Town01".into(),
-        start: 0,
-        goal: 1,
-        vehicles: 0,
-        pedestrians: 0,
-        seed: 0,
         end: if success { End::Success } else { End::Timeout },
         success,
         route_m: 100.0,

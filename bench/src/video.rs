@@ -1,0 +1,211 @@
+//! Episode videos: a bird's-eye GIF (route, traffic, lights, the ego) and a
+//! camera GIF (RGB beside the segmentation) of an episode's last 30 s, the
+//! ending written on the last frame. Made by replaying the episode — runs
+//! are deterministic, so the replay is the episode — and only for the
+//! episodes asked for (`--videos failures` by default).
+
+use std::collections::VecDeque;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use image::RgbaImage;
+use sim::Town;
+use sim::driver::Driver;
+use sim::map::{Canvas, MapOptions};
+use sim::render::{CameraImage, Renderer, TownScene};
+use sim::weather::Weather;
+
+use crate::judge::End;
+use crate::record::EpisodeRecord;
+use crate::runner::{Camera, EpisodeSpec, RunError, run_episode};
+use crate::suite::Suite;
+
+/// Which episodes get videos.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Videos {
+    /// None.
+    None,
+    /// Failed episodes.
+    Failures,
+    /// Every episode.
+    All,
+}
+
+impl Videos {
+    /// Whether `r` gets a video.
+    pub fn wants(self, r: &EpisodeRecord) -> bool {
+        match self {
+            Videos::None => false,
+            Videos::Failures => !r.success,
+            Videos::All => true,
+        }
+    }
+}
+
+/// Frames kept: the last 30 s at 2 frames per second.
+const KEEP: usize = 60;
+const EVERY: u64 = 5;
+
+fn ending(r: &EpisodeRecord) -> String {
+    let what = match r.end {
+        End::Success => "ARRIVED".to_string(),
+        End::Timeout => format!(
+            "TIMEOUT after {:.0} s, {:.0} m from the goal",
+            r.time_s, r.final_distance_m
+        ),
+        End::Collision(c) => {
+            format!("COLLISION with {c:?} at t = {:.1} s", r.time_s).to_uppercase()
+        }
+    };
+    let c = &r.counts;
+    format!(
+        "{what}   red lights {}  opposite lane {}  off road {}",
+        c.red_lights, c.otherlane, c.offroad
+    )
+}
+
+fn camera_frame(cam: &CameraImage) -> RgbaImage {
+    let (w, h) = (cam.width, cam.height);
+    let seg = cam.seg_colors();
+    let mut img = RgbaImage::new(2 * w, h);
+    for y in 0..h {
+        for x in 0..w {
+            let i = ((y * w + x) * 3) as usize;
+            img.put_pixel(
+                x,
+                y,
+                image::Rgba([cam.rgb[i], cam.rgb[i + 1], cam.rgb[i + 2], 255]),
+            );
+            img.put_pixel(w + x, y, image::Rgba([seg[i], seg[i + 1], seg[i + 2], 255]));
+        }
+    }
+    image::imageops::resize(&img, 4 * w, 2 * h, image::imageops::FilterType::Nearest)
+}
+
+/// File stem of an episode's videos.
+pub fn stem(r: &EpisodeRecord) -> String {
+    let clean = |s: &str| {
+        s.chars()
+            .map(|c| if c.is_ascii_alphanumeric() { c } else { '-' })
+            .collect::<String>()
+    };
+    format!(
+        "{}_{}_w{:02}_p{:02}_r{}",
+        clean(&r.spec.key.condition),
+        clean(&r.spec.key.task),
+        r.spec.key.weather,
+        r.spec.key.pose,
+        r.spec.key.rep
+    )
+}
+
+fn write_gif(path: &Path, frames: &[RgbaImage]) -> Result<(), RunError> {
+    let mut bytes = Vec::new();
+    {
+        let mut enc = image::codecs::gif::GifEncoder::new_with_speed(&mut bytes, 20);
+        let err = |e: image::ImageError| RunError::Setup(format!("{}: {e}", path.display()));
+        enc.set_repeat(image::codecs::gif::Repeat::Infinite)
+            .map_err(err)?;
+        for (k, f) in frames.iter().enumerate() {
+            // Half a second per frame; the last holds for 3 s.
+            let ms = if k + 1 == frames.len() { 3000 } else { 500 };
+            enc.encode_frame(image::Frame::from_parts(
+                f.clone(),
+                0,
+                0,
+                image::Delay::from_numer_denom_ms(ms, 1),
+            ))
+            .map_err(err)?;
+        }
+    }
+    sim::fsutil::write_atomic(path, &bytes)
+        .map_err(|e| RunError::Setup(format!("{}: {e}", path.display())))
+}
+
+/// Replays `spec` with `driver` and writes `<stem>_map.gif` and
+/// `<stem>_camera.gif` into `dir`.
+#[allow(clippy::too_many_arguments)]
+pub fn record(
+    spec: &EpisodeSpec,
+    suite: &Suite,
+    town: Arc<Town>,
+    weather: &Weather,
+    driver: &mut dyn Driver,
+    renderer: &mut Renderer,
+    scene: &TownScene,
+    dir: &Path,
+) -> Result<Vec<PathBuf>, RunError> {
+    let mut base: Option<Canvas> = None;
+    let mut maps: VecDeque<RgbaImage> = VecDeque::new();
+    let mut cams: VecDeque<RgbaImage> = VecDeque::new();
+    let mut last: Option<sim::world::Measurements> = None;
+    let t = town.clone();
+    let mut hook = |ep: &sim::episode::Episode, cam: Option<&CameraImage>| {
+        let m = ep.world().measurements();
+        last = Some(m.clone());
+        if !m.frame.is_multiple_of(EVERY) {
+            return;
+        }
+        let b = base.get_or_insert_with(|| {
+            Canvas::new(
+                &t,
+                &MapOptions {
+                    scale: 1.0,
+                    spawn_points: false,
+                    spawn_labels: false,
+                    route: Some((
+                        ep.route().clone(),
+                        format!("{} → {}", spec.start, spec.goal),
+                    )),
+                },
+            )
+        });
+        let mut c = b.clone();
+        c.draw_world(&t, m);
+        c.caption(&format!(
+            "t = {:5.1} s  {}  {:.0} km/h",
+            m.time,
+            ep.command().name(),
+            m.ego.map_or(0.0, |e| e.speed * 3.6)
+        ));
+        maps.push_back(c.to_image());
+        if let Some(cam) = cam {
+            cams.push_back(camera_frame(cam));
+        }
+        while maps.len() > KEEP {
+            maps.pop_front();
+        }
+        while cams.len() > KEEP {
+            cams.pop_front();
+        }
+    };
+    let camera = Camera { renderer, scene };
+    let rec = run_episode(
+        spec,
+        suite,
+        town.clone(),
+        weather,
+        driver,
+        Some(camera),
+        Some(&mut hook),
+    )?;
+    // The ending, on a last frame of its own.
+    if let (Some(b), Some(m)) = (&base, &last) {
+        let mut c = b.clone();
+        c.draw_world(&town, m);
+        c.caption(&ending(&rec));
+        maps.push_back(c.to_image());
+    }
+    std::fs::create_dir_all(dir).map_err(|e| RunError::Setup(format!("{}: {e}", dir.display())))?;
+    let s = stem(&rec);
+    let mut out = Vec::new();
+    for (name, frames) in [("map", maps), ("camera", cams)] {
+        if frames.is_empty() {
+            continue;
+        }
+        let p = dir.join(format!("{s}_{name}.gif"));
+        write_gif(&p, &Vec::from(frames))?;
+        out.push(p);
+    }
+    Ok(out)
+}
