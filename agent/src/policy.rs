@@ -33,6 +33,14 @@ impl Policy {
         })
     }
 
+    /// Loads the run in `dir` for driving: on the first GPU when there is
+    /// one, else on the CPU with `threads` libtorch threads (benchmark
+    /// workers run one policy each, so one thread per worker).
+    pub fn load_for_driving(dir: &Path, threads: i32) -> Result<Self, Error> {
+        tch::set_num_threads(threads);
+        Self::load(dir, Device::cuda_if_available())
+    }
+
     /// Wraps a model already in memory.
     pub fn from_model(model: Model, config: TrainConfig, device: Device) -> Self {
         Self {

@@ -99,13 +99,9 @@ impl DriverSpec {
     pub fn build(&self, threads: i32) -> Result<Box<dyn Driver>, String> {
         match self {
             Self::Expert => Ok(Box::new(Expert::default())),
-            Self::Network { path, .. } => {
-                tch::set_num_threads(threads);
-                let device = tch::Device::cuda_if_available();
-                agent::policy::Policy::load(path, device)
-                    .map(|p| Box::new(p) as Box<dyn Driver>)
-                    .map_err(|e| e.to_string())
-            }
+            Self::Network { path, .. } => agent::policy::Policy::load_for_driving(path, threads)
+                .map(|p| Box::new(p) as Box<dyn Driver>)
+                .map_err(|e| e.to_string()),
         }
     }
 }
