@@ -29,21 +29,22 @@ fn the_expert_runs_episodes_reproducibly_and_a_killed_run_resumes() {
     let tmp = tempfile::tempdir().unwrap();
     let path = tmp.path().join("episodes.jsonl");
     let make = || DriverSpec::Expert.build(1);
-    let results = Results::open(&path).unwrap();
-    assert_eq!(
+    // Runs what `results` lacks on 2 workers; how many episodes ran.
+    let run = |results: &Results| {
         runner::run(
             &specs,
             &suite,
-            &results,
+            results,
             2,
             &make,
             Videos::None,
             tmp.path(),
-            &|_| {}
+            &|_| {},
         )
-        .unwrap(),
-        3
-    );
+        .unwrap()
+    };
+    let results = Results::open(&path).unwrap();
+    assert_eq!(run(&results), 3);
     drop(results);
     let first = record::read(&path).unwrap();
     assert_eq!(first.len(), 3);
@@ -66,20 +67,7 @@ fn the_expert_runs_episodes_reproducibly_and_a_killed_run_resumes() {
     let results = Results::open(&path).unwrap();
     assert_eq!(results.records.len(), 2);
     // Resuming runs only the lost episode, and it comes out the same.
-    assert_eq!(
-        runner::run(
-            &specs,
-            &suite,
-            &results,
-            2,
-            &make,
-            Videos::None,
-            tmp.path(),
-            &|_| {}
-        )
-        .unwrap(),
-        1
-    );
+    assert_eq!(run(&results), 1);
     drop(results);
     let mut again = record::read(&path).unwrap();
     let mut first = first;
@@ -89,20 +77,7 @@ fn the_expert_runs_episodes_reproducibly_and_a_killed_run_resumes() {
     assert_eq!(again, first);
     // Nothing left to do.
     let results = Results::open(&path).unwrap();
-    assert_eq!(
-        runner::run(
-            &specs,
-            &suite,
-            &results,
-            2,
-            &make,
-            Videos::None,
-            tmp.path(),
-            &|_| {}
-        )
-        .unwrap(),
-        0
-    );
+    assert_eq!(run(&results), 0);
 }
 
 #[test]
