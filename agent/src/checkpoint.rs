@@ -92,23 +92,30 @@ pub fn save(
     let json = serde_json::to_vec(progress).expect("progress serialises");
     named.push((PROGRESS.into(), Tensor::from_slice(&json)));
     named.push((LOSSES.into(), Tensor::from_slice(losses)));
-    let tmp = tmp_path(path);
-    if let Some(dir) = path.parent() {
-        std::fs::create_dir_all(dir).map_err(|e| Error::Io {
-            path: dir.to_path_buf(),
-            source: e,
-        })?;
-    }
-    Tensor::save_multi(&named, &tmp).map_err(|e| err(&tmp, e.to_string()))?;
-    std::fs::rename(&tmp, path).map_err(|e| Error::Io {
-        path: path.to_path_buf(),
-        source: e,
-    })
+    save_tensors(path, &named)
 }
 
-fn tmp_path(path: &Path) -> PathBuf {
+/// Writes named tensors to `path` as one file: to a temporary name beside
+/// it, synced, then renamed, so a reader never sees half a file. Checkpoints
+/// and the embedding cache both go through here.
+pub fn save_tensors<S: AsRef<str>, T: AsRef<Tensor>>(
+    path: &Path,
+    named: &[(S, T)],
+) -> Result<(), Error> {
+    let io = |p: &Path| {
+        let p = p.to_path_buf();
+        move |e| Error::Io { path: p, source: e }
+    };
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(io(dir))?;
+    }
     let name = path.file_name().unwrap_or_default().to_string_lossy();
-    path.with_file_name(format!(".{name}.tmp{}", std::process::id()))
+    let tmp = path.with_file_name(format!(".{name}.tmp{}", std::process::id()));
+    Tensor::save_multi(named, &tmp).map_err(|e| err(&tmp, e.to_string()))?;
+    std::fs::File::open(&tmp)
+        .and_then(|f| f.sync_all())
+        .map_err(io(&tmp))?;
+    std::fs::rename(&tmp, path).map_err(io(path))
 }
 
 /// A checkpoint read back.

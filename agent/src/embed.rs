@@ -10,6 +10,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use tch::{Device, Tensor};
 
 use crate::Error;
+use crate::checkpoint;
 use crate::data::loader::read_batch;
 use crate::data::{Dataset, Needs};
 use crate::loss;
@@ -147,21 +148,6 @@ pub fn cached(
         }
     }
     let e = compute(&model, ds, config.batch, device, progress)?;
-    let dir = path.parent().expect("has a parent");
-    std::fs::create_dir_all(dir).map_err(|e| Error::Io {
-        path: dir.to_path_buf(),
-        source: e,
-    })?;
-    let tmp = dir.join(format!(".{}.tmp{}", ds.fingerprint(), std::process::id()));
-    Tensor::save_multi(&[("p", &e.p), ("m", &e.m), ("i", &e.i)], &tmp).map_err(|err| {
-        Error::Checkpoint {
-            path: tmp.clone(),
-            what: err.to_string(),
-        }
-    })?;
-    std::fs::rename(&tmp, &path).map_err(|err| Error::Io {
-        path: path.clone(),
-        source: err,
-    })?;
+    checkpoint::save_tensors(&path, &[("p", &e.p), ("m", &e.m), ("i", &e.i)])?;
     Ok(e)
 }

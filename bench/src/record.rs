@@ -90,11 +90,20 @@ pub enum RecordError {
 
 /// Reads a results file; a cut last line (a kill mid-write) is dropped.
 pub fn read(path: &Path) -> Result<Vec<EpisodeRecord>, RecordError> {
-    let text = match std::fs::read_to_string(path) {
-        Ok(t) => t,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
-        Err(e) => return Err(RecordError::Io(path.to_path_buf(), e)),
-    };
+    parse(path, &read_text(path)?)
+}
+
+/// The file's text; empty when it does not exist.
+fn read_text(path: &Path) -> Result<String, RecordError> {
+    match std::fs::read_to_string(path) {
+        Ok(t) => Ok(t),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(String::new()),
+        Err(e) => Err(RecordError::Io(path.to_path_buf(), e)),
+    }
+}
+
+/// The records of a results file's `text` (`path` names it in errors).
+fn parse(path: &Path, text: &str) -> Result<Vec<EpisodeRecord>, RecordError> {
     let lines: Vec<&str> = text.lines().collect();
     let complete = text.ends_with('\n');
     let mut out = Vec::new();
@@ -128,13 +137,14 @@ impl Results {
         if let Some(dir) = path.parent() {
             std::fs::create_dir_all(dir).map_err(|e| RecordError::Io(dir.to_path_buf(), e))?;
         }
-        let records = read(path)?;
+        let text = read_text(path)?;
+        let records = parse(path, &text)?;
         let mut clean = Vec::new();
         for r in &records {
             serde_json::to_writer(&mut clean, r).expect("records serialise");
             clean.push(b'\n');
         }
-        if std::fs::read(path).map(|b| b != clean).unwrap_or(true) {
+        if !path.exists() || text.as_bytes() != clean.as_slice() {
             sim::fsutil::write_atomic(path, &clean).map_err(io)?;
         }
         let file = std::fs::OpenOptions::new()
