@@ -135,6 +135,9 @@ enum Cmd {
         /// Worlds rendering at once, each with its own renderer (threads).
         #[arg(long, default_value_t = 1)]
         workers: usize,
+        /// Weather preset (CARLA id).
+        #[arg(long, default_value_t = 1)]
+        weather: u8,
     },
     /// List the weather presets (weathers/*.ron) with their parameters.
     Weathers,
@@ -206,6 +209,97 @@ struct TrafficArgs {
     /// Pedestrians.
     #[arg(long, default_value_t = 250)]
     pedestrians: usize,
+}
+
+/// `sim bench-render`: each worker steps its own world and records the
+/// frames, then all render their recorded frames at once, so the rate is
+/// the camera's alone (RGB + segmentation + read-back) on all workers.
+fn bench_render(
+    traffic: &TrafficArgs,
+    frames: u64,
+    workers: usize,
+    weather: &Weather,
+) -> Result<String> {
+    use sim::render::{Looks, RenderStats};
+    let start = std::sync::Barrier::new(workers);
+    type WorkerResult = (String, std::time::Duration, f64, RenderStats);
+    let results: Vec<Result<WorkerResult>> = std::thread::scope(|sc| {
+        let handles: Vec<_> = (0..workers)
+            .map(|k| {
+                let start = &start;
+                sc.spawn(move || -> Result<WorkerResult> {
+                    let (t, mut world) = traffic.world(1 + k as u64, Some(10 + k))?;
+                    let looks = Looks::of(&world);
+                    let t0 = std::time::Instant::now();
+                    let mut recorded = Vec::with_capacity(frames as usize);
+                    for _ in 0..frames {
+                        world.step(Control {
+                            throttle: 0.3,
+                            ..Control::default()
+                        });
+                        recorded.push(world.measurements().clone());
+                    }
+                    let step_s = t0.elapsed().as_secs_f64() / frames as f64;
+                    let mut renderer = Renderer::new()?;
+                    let scene = renderer.prepare(&t)?;
+                    // Warm-up: shader compilation and the sun's ground bake.
+                    for m in recorded.iter().take(10) {
+                        renderer.render_frame(&scene, &t, m, &looks, weather)?;
+                    }
+                    let before = renderer.stats();
+                    start.wait();
+                    let t0 = std::time::Instant::now();
+                    for m in &recorded {
+                        renderer.render_frame(&scene, &t, m, &looks, weather)?;
+                    }
+                    let wall = t0.elapsed();
+                    let mut s = renderer.stats();
+                    s.frames -= before.frames;
+                    s.boxes -= before.boxes;
+                    s.casters -= before.casters;
+                    s.prepare_s -= before.prepare_s;
+                    s.execute_s -= before.execute_s;
+                    s.readback_s -= before.readback_s;
+                    Ok((renderer.adapter().to_string(), wall, step_s, s))
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().expect("render worker panicked"))
+            .collect()
+    });
+    let results = results.into_iter().collect::<Result<Vec<_>>>()?;
+    let wall = results
+        .iter()
+        .map(|r| r.1)
+        .max()
+        .unwrap_or_default()
+        .as_secs_f64();
+    let n: u64 = results.iter().map(|r| r.3.frames).sum();
+    let sum = |f: fn(&RenderStats) -> f64| results.iter().map(|r| f(&r.3)).sum::<f64>() / n as f64;
+    let ms = |f: fn(&RenderStats) -> f64| sum(f) * 1000.0;
+    let step_ms = results.iter().map(|r| r.2).sum::<f64>() / workers as f64 * 1000.0;
+    let mut text = String::new();
+    use std::fmt::Write as _;
+    writeln!(
+        text,
+        "{} ({} vehicles, {} pedestrians), weather {}, {workers} world{} on {}:\n  camera {:.0} frames/s in all (RGB + segmentation + read-back)\n  per frame and world: prepare {:.3} ms, execute (vertex + raster) {:.3} ms, read-back {:.3} ms; {:.0} boxes and {:.0} shadow casters drawn\n  world step (not timed above): {:.2} ms per frame",
+        traffic.town,
+        traffic.vehicles,
+        traffic.pedestrians,
+        weather.id,
+        if workers > 1 { "s" } else { "" },
+        results[0].0,
+        n as f64 / wall,
+        ms(|s| s.prepare_s),
+        ms(|s| s.execute_s),
+        ms(|s| s.readback_s),
+        sum(|s| s.boxes as f64),
+        sum(|s| s.casters as f64),
+        step_ms,
+    )?;
+    Ok(text)
 }
 
 impl TrafficArgs {
@@ -704,82 +798,10 @@ fn main() -> Result<()> {
             traffic,
             frames,
             workers,
-        } if workers > 1 => {
-            // Several worlds at once: the machine's total camera rate.
-            let started = std::time::Instant::now();
-            let results: Vec<Result<String>> = std::thread::scope(|sc| {
-                let handles: Vec<_> = (0..workers)
-                    .map(|k| {
-                        let traffic = &traffic;
-                        sc.spawn(move || -> Result<String> {
-                            let (t, mut world) = traffic.world(1 + k as u64, Some(10 + k))?;
-                            let mut renderer = Renderer::new()?;
-                            let scene = renderer.prepare(&t)?;
-                            let weather =
-                                Weather::load_id(&assets::data_root().join("weathers"), 1)?;
-                            for _ in 0..frames {
-                                world.step(Control {
-                                    throttle: 0.3,
-                                    ..Control::default()
-                                });
-                                renderer.render(&scene, &world, &weather)?;
-                            }
-                            Ok(renderer.adapter().to_string())
-                        })
-                    })
-                    .collect();
-                handles
-                    .into_iter()
-                    .map(|h| h.join().expect("render worker panicked"))
-                    .collect()
-            });
-            let adapter = results.into_iter().collect::<Result<Vec<_>>>()?.remove(0);
-            let wall = started.elapsed().as_secs_f64();
-            writeln!(
-                text,
-                "{} dense ({} vehicles, {} pedestrians), {workers} worlds on {adapter}: world + camera {:.0} frames/s in all (including start-up and ground maps)",
-                traffic.town,
-                traffic.vehicles,
-                traffic.pedestrians,
-                (workers as u64 * frames) as f64 / wall
-            )?;
-        }
-        Cmd::BenchRender {
-            traffic, frames, ..
+            weather,
         } => {
-            let TrafficArgs {
-                vehicles,
-                pedestrians,
-                ..
-            } = traffic;
-            let (t, mut world) = traffic.world(1, Some(10))?;
-            let mut renderer = Renderer::new()?;
-            let scene = renderer.prepare(&t)?;
-            let weather = Weather::load_id(&assets::data_root().join("weathers"), 1)?;
-            for _ in 0..10 {
-                renderer.render(&scene, &world, &weather)?;
-            }
-            let (mut render_s, mut step_s) = (0.0, 0.0);
-            for _ in 0..frames {
-                let t0 = std::time::Instant::now();
-                world.step(Control {
-                    throttle: 0.3,
-                    ..Control::default()
-                });
-                let t1 = std::time::Instant::now();
-                renderer.render(&scene, &world, &weather)?;
-                step_s += (t1 - t0).as_secs_f64();
-                render_s += t1.elapsed().as_secs_f64();
-            }
-            writeln!(
-                text,
-                "{} dense ({vehicles} vehicles, {pedestrians} pedestrians), one world on {}: camera {:.0} frames/s ({:.2} ms: RGB + segmentation + read-back), world + camera {:.0} frames/s",
-                t.name(),
-                renderer.adapter(),
-                frames as f64 / render_s,
-                render_s / frames as f64 * 1000.0,
-                frames as f64 / (render_s + step_s)
-            )?;
+            let weather = Weather::load_id(&assets::data_root().join("weathers"), weather)?;
+            text.push_str(&bench_render(&traffic, frames, workers.max(1), &weather)?);
         }
         Cmd::Collect {
             split,

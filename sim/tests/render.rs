@@ -6,7 +6,7 @@ mod common;
 use std::path::Path;
 
 use sim::geom::yaw_of;
-use sim::render::{CameraImage, Renderer, class};
+use sim::render::{CURB_HEIGHT_M, CameraImage, LIT, Renderer, class, sunlit};
 use sim::town::LaneKind;
 use sim::weather::Weather;
 use sim::world::{Control, Scenario, World};
@@ -125,6 +125,81 @@ fn a_traffic_light_is_class_5_and_shows_its_colour() {
             }
     });
     assert!(lit, "lamp colour of {state:?} not seen");
+}
+
+#[test]
+fn curbs_line_the_roads_and_are_sidewalk_class() {
+    let t = common::town01();
+    let r = Renderer::new().unwrap();
+    let scene = r.prepare(&t).unwrap();
+    let curbs: Vec<_> = scene
+        .boxes()
+        .iter()
+        .filter(|b| b.half[3] as u8 == class::ROAD_LINE)
+        .collect();
+    let length: f64 = curbs.iter().map(|b| 2.0 * b.half[0] as f64).sum();
+    let roads: f64 = t
+        .roads()
+        .iter()
+        .map(|r| sim::geom::Polyline::new(r.centre.clone()).length())
+        .sum();
+    // Both sides of every road, less the junction mouths.
+    assert!(
+        length > 1.4 * roads && length < 2.2 * roads,
+        "{length:.0} m of curbs along {roads:.0} m of road"
+    );
+    for b in &curbs {
+        assert!((2.0 * b.half[2] as f64 - CURB_HEIGHT_M).abs() < 1e-6);
+        // Each stands on the sidewalk, beside the road.
+        let c = glam::DVec2::new(b.centre[0] as f64, b.centre[1] as f64);
+        assert!(!t.surface_at(c).is_road(), "curb centre {c} is on the road");
+    }
+}
+
+#[test]
+fn sunset_shadows_are_long_and_what_moves_casts_one() {
+    let t = common::town01();
+    let mut r = Renderer::new().unwrap();
+    let scene = r.prepare(&t).unwrap();
+    // The fixed boxes' shadows on the road: a few at noon, most of it at sunset.
+    let map = scene.ground();
+    let shade = |id: u8| {
+        let lit = sunlit(
+            map,
+            scene.boxes(),
+            glam::DVec3::from(weather(id).sun_direction()),
+        );
+        let road: Vec<usize> = (0..map.classes.len())
+            .filter(|&i| map.classes[i] == class::ROAD)
+            .collect();
+        road.iter().filter(|&&i| lit[i] < LIT).count() as f64 / road.len() as f64
+    };
+    let (noon, sunset) = (shade(1), shade(8));
+    assert!(
+        noon > 0.01 && noon < 0.3,
+        "noon: {noon:.2} of the road in shade"
+    );
+    assert!(sunset > 0.5, "sunset: {sunset:.2} of the road in shade");
+
+    // A parked car darkens the ground beside it at noon, and only its colour.
+    let mut w = common::empty_world(&t);
+    let lane = on_straight(&mut w, 20.0);
+    let without = r.render(&scene, &w, &weather(1)).unwrap();
+    w.add_parked_vehicle(lane, 30.0);
+    let with = r.render(&scene, &w, &weather(1)).unwrap();
+    let darker = (0..without.seg.len())
+        .filter(|&i| {
+            let ground = without.seg[i] == class::ROAD || without.seg[i] == class::ROAD_LINE;
+            let sum = |img: &CameraImage| {
+                img.rgb[3 * i..3 * i + 3]
+                    .iter()
+                    .map(|&v| v as u32)
+                    .sum::<u32>()
+            };
+            ground && with.seg[i] == without.seg[i] && sum(&with) + 30 < sum(&without)
+        })
+        .count();
+    assert!(darker > 40, "{darker} ground pixels in the car's shadow");
 }
 
 #[test]

@@ -43,6 +43,9 @@ pub struct BoxInstance {
     pub half: [f32; 4],
     /// Colour (linear 0..1) and material.
     pub color: [f32; 4],
+    /// How much of the sun reaches the box (1 in the open, 0 in a
+    /// building's shadow); the other three are unused.
+    pub light: [f32; 4],
 }
 
 fn rgb(c: Rgb) -> [f32; 3] {
@@ -77,6 +80,7 @@ pub fn standing(
             class as f32,
         ],
         color: [color[0], color[1], color[2], material],
+        light: [1.0, 0.0, 0.0, 0.0],
     }
 }
 
@@ -199,6 +203,7 @@ pub fn dynamic_boxes(
     paints: &[Rgb],
     clothes: &[Rgb],
     heights: &[f64],
+    sun_at: impl Fn(DVec2) -> f32,
     out: &mut Vec<BoxInstance>,
 ) {
     for l in town.lights() {
@@ -221,7 +226,12 @@ pub fn dynamic_boxes(
             GLOW,
         ));
     }
+    let lit = |mut b: BoxInstance, at: DVec2| {
+        b.light[0] = sun_at(at);
+        b
+    };
     for (i, v) in m.vehicles.iter().enumerate() {
+        let start = out.len();
         let paint = rgb(paints.get(i).copied().unwrap_or([180, 180, 180]));
         out.push(standing(
             v.pos,
@@ -257,8 +267,12 @@ pub fn dynamic_boxes(
                 ));
             }
         }
+        for b in &mut out[start..] {
+            *b = lit(*b, v.pos);
+        }
     }
     for (i, p) in m.pedestrians.iter().enumerate() {
+        let start = out.len();
         let h = heights.get(i).copied().unwrap_or(1.75);
         let cloth = rgb(clothes.get(i).copied().unwrap_or([100, 100, 100]));
         out.push(standing(
@@ -288,11 +302,45 @@ pub fn dynamic_boxes(
             [0.85, 0.68, 0.55],
             PLAIN,
         ));
+        for b in &mut out[start..] {
+            *b = lit(*b, p.pos);
+        }
     }
 }
 
-/// The unit cube: 36 vertices of (corner, normal).
-pub fn cube() -> Vec<[f32; 6]> {
+/// What moves casts a shadow as one box: a vehicle's body and cabin, a
+/// pedestrian's whole height.
+pub fn shadow_casters(m: &Measurements, heights: &[f64], out: &mut Vec<BoxInstance>) {
+    for v in &m.vehicles {
+        out.push(standing(
+            v.pos,
+            0.0,
+            v.yaw,
+            (v.size.0 * 0.95, v.size.1 * 0.95, 1.4),
+            class::VEHICLE,
+            [0.0; 3],
+            PLAIN,
+        ));
+    }
+    for (i, p) in m.pedestrians.iter().enumerate() {
+        let h = heights.get(i).copied().unwrap_or(1.75);
+        out.push(standing(
+            p.pos,
+            0.0,
+            p.yaw,
+            (0.3, 0.45, h),
+            class::PEDESTRIAN,
+            [0.0; 3],
+            PLAIN,
+        ));
+    }
+}
+
+/// The unit cube: 24 vertices of (corner, normal), four per face, and the
+/// 36 indices of its 12 triangles, counter-clockwise seen from outside (so
+/// back faces can be culled). Indexed, a face's corners are shaded once for
+/// both of its triangles.
+pub fn cube() -> (Vec<[f32; 6]>, Vec<u16>) {
     let faces: [([f32; 3], [f32; 3], [f32; 3]); 6] = [
         ([1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]),
         ([-1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, 1.0, 0.0]),
@@ -301,29 +349,22 @@ pub fn cube() -> Vec<[f32; 6]> {
         ([0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]),
         ([0.0, 0.0, -1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]),
     ];
-    let mut v = Vec::new();
+    let (mut v, mut idx) = (Vec::new(), Vec::new());
     for (n, a, b) in faces {
-        let corner = |sa: f32, sb: f32| {
-            [
+        // a × b = n: (a, b) counter-clockwise seen from outside.
+        let base = v.len() as u16;
+        for (sa, sb) in [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)] {
+            v.push([
                 n[0] + sa * a[0] + sb * b[0],
                 n[1] + sa * a[1] + sb * b[1],
                 n[2] + sa * a[2] + sb * b[2],
                 n[0],
                 n[1],
                 n[2],
-            ]
-        };
-        for (sa, sb) in [
-            (-1.0, -1.0),
-            (1.0, -1.0),
-            (1.0, 1.0),
-            (-1.0, -1.0),
-            (1.0, 1.0),
-            (-1.0, 1.0),
-        ] {
-            v.push(corner(sa, sb));
+            ]);
         }
+        idx.extend([0, 1, 2, 0, 2, 3].map(|k| base + k));
     }
     // Corners are ±1, so with half extents the box spans ±half.
-    v
+    (v, idx)
 }

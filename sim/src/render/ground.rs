@@ -27,7 +27,17 @@ pub struct GroundMap {
     pub albedo: Vec<u8>,
     /// Segmentation class per texel.
     pub classes: Vec<u8>,
+    /// What lies under each texel before the markings are painted
+    /// ([`OFFROAD`], [`SIDEWALK`] or [`ROAD`]): where curbs go.
+    pub surface: Vec<u8>,
 }
+
+/// [`GroundMap::surface`]: neither road nor sidewalk.
+pub const OFFROAD: u8 = 0;
+/// [`GroundMap::surface`]: sidewalk.
+pub const SIDEWALK: u8 = 1;
+/// [`GroundMap::surface`]: road (lanes and junctions).
+pub const ROAD: u8 = 2;
 
 fn hash(x: u32, y: u32) -> f32 {
     let mut h = x.wrapping_mul(0x9E37_79B1) ^ y.wrapping_mul(0x85EB_CA77);
@@ -54,6 +64,7 @@ impl GroundMap {
         let n = (width * height) as usize;
         let mut albedo = vec![0u8; n * 4];
         let mut classes = vec![0u8; n];
+        let mut surface = vec![OFFROAD; n];
         let texel_pos = |x: u32, y: u32| {
             DVec2::new(
                 lo.x + (x as f64 + 0.5) * TEXEL_M,
@@ -64,7 +75,14 @@ impl GroundMap {
             for x in 0..width {
                 let p = texel_pos(x, y);
                 let grain = 0.92 + 0.16 * hash(x / 2, y / 2);
-                let (c, k) = match town.surface_at(p) {
+                let here = town.surface_at(p);
+                let i = (y * width + x) as usize;
+                surface[i] = match here {
+                    Surface::Lane { .. } | Surface::Junction(_) => ROAD,
+                    Surface::Sidewalk => SIDEWALK,
+                    Surface::Offroad => OFFROAD,
+                };
+                let (c, k) = match here {
                     Surface::Lane { .. } => (shade(style.asphalt, grain), class::ROAD),
                     Surface::Junction(_) => (shade(style.asphalt, grain * 1.04), class::ROAD),
                     Surface::Sidewalk => {
@@ -86,7 +104,6 @@ impl GroundMap {
                         (shade(base, grain), class::OTHER)
                     }
                 };
-                let i = (y * width + x) as usize;
                 albedo[i * 4..i * 4 + 4].copy_from_slice(&c);
                 classes[i] = k;
             }
@@ -98,18 +115,43 @@ impl GroundMap {
             height,
             albedo,
             classes,
+            surface,
         };
         map.paint_markings(town);
         map
     }
 
-    fn paint(&mut self, p: DVec2, color: Rgb) {
+    /// World position of texel (`x`, `y`)'s centre.
+    pub fn texel_centre(&self, x: u32, y: u32) -> DVec2 {
+        DVec2::new(
+            self.lo.x + (x as f64 + 0.5) * TEXEL_M,
+            self.hi.y - (y as f64 + 0.5) * TEXEL_M,
+        )
+    }
+
+    /// The texel under world point `p`, if it is on the map.
+    pub fn texel_at(&self, p: DVec2) -> Option<usize> {
         let x = ((p.x - self.lo.x) / TEXEL_M).floor();
         let y = ((self.hi.y - p.y) / TEXEL_M).floor();
-        if x < 0.0 || y < 0.0 || x >= self.width as f64 || y >= self.height as f64 {
-            return;
+        (x >= 0.0 && y >= 0.0 && x < self.width as f64 && y < self.height as f64)
+            .then(|| y as usize * self.width as usize + x as usize)
+    }
+
+    /// The texture the shader reads: albedo in RGB, and in A the class
+    /// (bits 0..2) with the sun's visibility 0..=31 (bits 3..7), so the
+    /// ground costs one texel fetch per pixel.
+    pub fn texels(&self, sunlit: &[u8]) -> Vec<u8> {
+        let mut out = self.albedo.clone();
+        for (i, px) in out.chunks_exact_mut(4).enumerate() {
+            px[3] = self.classes[i] | (sunlit[i].min(31) << 3);
         }
-        let i = y as usize * self.width as usize + x as usize;
+        out
+    }
+
+    fn paint(&mut self, p: DVec2, color: Rgb) {
+        let Some(i) = self.texel_at(p) else {
+            return;
+        };
         self.albedo[i * 4..i * 4 + 4].copy_from_slice(&[color[0], color[1], color[2], 255]);
         self.classes[i] = class::ROAD_LINE;
     }

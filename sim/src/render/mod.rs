@@ -4,19 +4,25 @@
 //! driver (lavapipe); with one, on the GPU, with no change.
 
 mod boxes;
+mod curb;
 mod ground;
+mod shadow;
 
 use bytemuck::{Pod, Zeroable};
 use glam::{DVec2, DVec3};
 use wgpu::util::DeviceExt;
 
 pub use boxes::{BoxInstance, class};
+pub use curb::{CURB_HEIGHT_M, curb_boxes, road_outlines};
 pub use ground::{GroundMap, TEXEL_M};
+pub use shadow::{LIT, sunlit};
+
+use std::sync::{Arc, Mutex};
 
 use crate::camera::CameraSpec;
-use crate::town::Town;
+use crate::town::{Rgb, Town};
 use crate::weather::Weather;
-use crate::world::World;
+use crate::world::{Measurements, World};
 
 /// Why the renderer could not start or render.
 #[derive(Debug, thiserror::Error)]
@@ -77,6 +83,26 @@ impl CameraImage {
     }
 }
 
+/// Where a renderer's time went, summed over the frames it rendered: wall
+/// time of the calling thread, measured for reports (`sim bench-render`),
+/// never read by the simulation.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct RenderStats {
+    /// Frames rendered.
+    pub frames: u64,
+    /// Boxes drawn (after culling).
+    pub boxes: u64,
+    /// Shadow casters drawn.
+    pub casters: u64,
+    /// Culling, instance and uniform upload, command encoding, s.
+    pub prepare_s: f64,
+    /// Submission until the images are in mappable memory (the driver's
+    /// vertex work and rasterisation on a software adapter), s.
+    pub execute_s: f64,
+    /// Copying the mapped images into the frame, s.
+    pub readback_s: f64,
+}
+
 #[repr(C)]
 #[derive(Clone, Copy, Pod, Zeroable)]
 struct Globals {
@@ -90,19 +116,71 @@ struct Globals {
     params: [f32; 4],
     ground: [f32; 4],
     misc: [f32; 4],
+    ambient: [f32; 4],
+    ground_sun: [f32; 4],
 }
 
-/// Per-town GPU resources: the ground map and the fixed boxes.
-pub struct TownScene {
+/// How each agent of a world looks (paint, clothes, height): fixed for the
+/// world's life, so a caller rendering many frames of it collects it once.
+#[derive(Clone, Debug, Default)]
+pub struct Looks {
+    /// Paint of each NPC vehicle.
+    pub paints: Vec<Rgb>,
+    /// Clothes of each pedestrian.
+    pub clothes: Vec<Rgb>,
+    /// Height of each pedestrian, m.
+    pub heights: Vec<f64>,
+}
+
+impl Looks {
+    /// The looks of `world`'s agents.
+    pub fn of(world: &World) -> Self {
+        let peds = &world.walkers().pedestrians;
+        Self {
+            paints: world.traffic().vehicles.iter().map(|v| v.paint).collect(),
+            clothes: peds.iter().map(|p| p.clothes).collect(),
+            heights: peds.iter().map(|p| p.height).collect(),
+        }
+    }
+}
+
+/// The ground lit by one sun: the texture with the fixed boxes' shadows
+/// baked into it, and the same visibility on the CPU for what moves.
+struct SunGround {
+    key: (u64, u64),
+    sunlit: Vec<u8>,
     bind_group: wgpu::BindGroup,
+}
+
+/// Per-town resources: the ground map, the fixed boxes, and the ground
+/// texture for each sun direction met so far (built on first use: CARLA's
+/// 14 presets have two suns, noon and sunset).
+pub struct TownScene {
     ground_quad: wgpu::Buffer,
     statics: Vec<BoxInstance>,
-    ground: (DVec2, DVec2, u32, u32),
+    casters: usize,
+    map: GroundMap,
+    suns: Mutex<Vec<Arc<SunGround>>>,
+}
+
+impl TownScene {
+    /// The town's fixed boxes (buildings, trees, poles, fences, traffic
+    /// lights, then the curbs).
+    pub fn boxes(&self) -> &[BoxInstance] {
+        &self.statics
+    }
+
+    /// The rasterised ground.
+    pub fn ground(&self) -> &GroundMap {
+        &self.map
+    }
 }
 
 /// Boxes farther than this from the camera are not drawn, m.
 pub const DRAW_DISTANCE: f64 = 150.0;
-/// Most boxes drawn in one frame.
+/// What moves casts a shadow only this close to the camera, m.
+pub const SHADOW_DISTANCE: f64 = 40.0;
+/// Most boxes drawn in one frame (shadow casters included).
 const MAX_BOXES: usize = 8192;
 
 /// The renderer.
@@ -114,23 +192,68 @@ pub struct Renderer {
     sky: wgpu::RenderPipeline,
     ground: wgpu::RenderPipeline,
     boxes: wgpu::RenderPipeline,
+    shadows: wgpu::RenderPipeline,
     uniforms: wgpu::Buffer,
     cube: wgpu::Buffer,
+    cube_indices: wgpu::Buffer,
     instances: wgpu::Buffer,
     color: wgpu::Texture,
     seg: wgpu::Texture,
+    color_view: wgpu::TextureView,
+    seg_view: wgpu::TextureView,
     depth: wgpu::TextureView,
     readback: (wgpu::Buffer, wgpu::Buffer),
     camera: CameraSpec,
     scratch: Vec<BoxInstance>,
+    dynamic: Vec<BoxInstance>,
+    stats: RenderStats,
 }
 
 const COLOR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
 const SEG_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::R8Uint;
-const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth24PlusStencil8;
+const CUBE_INDICES: u32 = 36;
 
 fn padded(bytes_per_row: u32) -> u32 {
     bytes_per_row.div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT
+}
+
+/// How a pipeline uses depth and stencil.
+struct DepthUse {
+    write: bool,
+    compare: wgpu::CompareFunction,
+    stencil: wgpu::StencilState,
+}
+
+impl DepthUse {
+    fn new(write: bool, compare: wgpu::CompareFunction) -> Self {
+        Self {
+            write,
+            compare,
+            stencil: Default::default(),
+        }
+    }
+}
+
+/// The six planes of the view frustum (inside: `n·p + d ≥ 0`), from the
+/// view-projection matrix (depth 0..1).
+fn frustum_planes(m: glam::DMat4) -> [glam::DVec4; 6] {
+    let (r0, r1, r2, r3) = (m.row(0), m.row(1), m.row(2), m.row(3));
+    [r3 + r0, r3 - r0, r3 + r1, r3 - r1, r2, r3 - r2]
+}
+
+/// Whether a sphere touches the frustum.
+fn sphere_visible(planes: &[glam::DVec4; 6], c: DVec3, r: f64) -> bool {
+    planes
+        .iter()
+        .all(|p| p.truncate().dot(c) + p.w >= -r * p.truncate().length())
+}
+
+fn bounding_sphere(b: &BoxInstance) -> (DVec3, f64) {
+    (
+        DVec3::new(b.centre[0] as f64, b.centre[1] as f64, b.centre[2] as f64),
+        DVec3::new(b.half[0] as f64, b.half[1] as f64, b.half[2] as f64).length(),
+    )
 }
 
 impl Renderer {
@@ -177,16 +300,6 @@ impl Renderer {
                     binding: 1,
                     visibility: wgpu::ShaderStages::FRAGMENT,
                     ty: wgpu::BindingType::Texture {
-                        sample_type: wgpu::TextureSampleType::Float { filterable: false },
-                        view_dimension: wgpu::TextureViewDimension::D2,
-                        multisampled: false,
-                    },
-                    count: None,
-                },
-                wgpu::BindGroupLayoutEntry {
-                    binding: 2,
-                    visibility: wgpu::ShaderStages::FRAGMENT,
-                    ty: wgpu::BindingType::Texture {
                         sample_type: wgpu::TextureSampleType::Uint,
                         view_dimension: wgpu::TextureViewDimension::D2,
                         multisampled: false,
@@ -212,11 +325,36 @@ impl Renderer {
                 write_mask: wgpu::ColorWrites::ALL,
             }),
         ];
+        // Shadows multiply the colour already there and leave the classes.
+        let shadow_targets = [
+            Some(wgpu::ColorTargetState {
+                format: COLOR_FORMAT,
+                blend: Some(wgpu::BlendState {
+                    color: wgpu::BlendComponent {
+                        src_factor: wgpu::BlendFactor::Zero,
+                        dst_factor: wgpu::BlendFactor::Src,
+                        operation: wgpu::BlendOperation::Add,
+                    },
+                    alpha: wgpu::BlendComponent {
+                        src_factor: wgpu::BlendFactor::Zero,
+                        dst_factor: wgpu::BlendFactor::One,
+                        operation: wgpu::BlendOperation::Add,
+                    },
+                }),
+                write_mask: wgpu::ColorWrites::ALL,
+            }),
+            Some(wgpu::ColorTargetState {
+                format: SEG_FORMAT,
+                blend: None,
+                write_mask: wgpu::ColorWrites::empty(),
+            }),
+        ];
         let pipeline = |vs: &str,
                         fs: &str,
                         buffers: &[Option<wgpu::VertexBufferLayout>],
-                        depth_write: bool,
-                        compare: wgpu::CompareFunction| {
+                        cull: Option<wgpu::Face>,
+                        depth: DepthUse,
+                        targets: &[Option<wgpu::ColorTargetState>]| {
             device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
                 label: Some(vs),
                 layout: Some(&pl),
@@ -227,14 +365,14 @@ impl Renderer {
                     buffers,
                 },
                 primitive: wgpu::PrimitiveState {
-                    cull_mode: None,
+                    cull_mode: cull,
                     ..Default::default()
                 },
                 depth_stencil: Some(wgpu::DepthStencilState {
                     format: DEPTH_FORMAT,
-                    depth_write_enabled: Some(depth_write),
-                    depth_compare: Some(compare),
-                    stencil: Default::default(),
+                    depth_write_enabled: Some(depth.write),
+                    depth_compare: Some(depth.compare),
+                    stencil: depth.stencil,
                     bias: Default::default(),
                 }),
                 multisample: Default::default(),
@@ -242,7 +380,7 @@ impl Renderer {
                     module: &shader,
                     entry_point: Some(fs),
                     compilation_options: Default::default(),
-                    targets: &targets,
+                    targets,
                 }),
                 multiview_mask: None,
                 cache: None,
@@ -252,8 +390,9 @@ impl Renderer {
             "vs_sky",
             "fs_sky",
             &[],
-            false,
-            wgpu::CompareFunction::LessEqual,
+            None,
+            DepthUse::new(false, wgpu::CompareFunction::LessEqual),
+            &targets,
         );
         let ground_attrs = wgpu::vertex_attr_array![0 => Float32x3];
         let ground = pipeline(
@@ -264,28 +403,56 @@ impl Renderer {
                 step_mode: wgpu::VertexStepMode::Vertex,
                 attributes: &ground_attrs,
             })],
-            true,
-            wgpu::CompareFunction::Less,
+            None,
+            DepthUse::new(true, wgpu::CompareFunction::Less),
+            &targets,
         );
         let cube_attrs = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3];
-        let inst_attrs = wgpu::vertex_attr_array![2 => Float32x4, 3 => Float32x4, 4 => Float32x4];
+        let inst_attrs = wgpu::vertex_attr_array![
+            2 => Float32x4, 3 => Float32x4, 4 => Float32x4, 5 => Float32x4
+        ];
+        let box_buffers = [
+            Some(wgpu::VertexBufferLayout {
+                array_stride: 24,
+                step_mode: wgpu::VertexStepMode::Vertex,
+                attributes: &cube_attrs,
+            }),
+            Some(wgpu::VertexBufferLayout {
+                array_stride: std::mem::size_of::<BoxInstance>() as u64,
+                step_mode: wgpu::VertexStepMode::Instance,
+                attributes: &inst_attrs,
+            }),
+        ];
         let boxes_pipeline = pipeline(
             "vs_box",
             "fs_box",
-            &[
-                Some(wgpu::VertexBufferLayout {
-                    array_stride: 24,
-                    step_mode: wgpu::VertexStepMode::Vertex,
-                    attributes: &cube_attrs,
-                }),
-                Some(wgpu::VertexBufferLayout {
-                    array_stride: std::mem::size_of::<BoxInstance>() as u64,
-                    step_mode: wgpu::VertexStepMode::Instance,
-                    attributes: &inst_attrs,
-                }),
-            ],
-            true,
-            wgpu::CompareFunction::Less,
+            &box_buffers,
+            Some(wgpu::Face::Back),
+            DepthUse::new(true, wgpu::CompareFunction::Less),
+            &targets,
+        );
+        let once = wgpu::StencilFaceState {
+            compare: wgpu::CompareFunction::Equal,
+            fail_op: wgpu::StencilOperation::Keep,
+            depth_fail_op: wgpu::StencilOperation::Keep,
+            pass_op: wgpu::StencilOperation::IncrementClamp,
+        };
+        let shadows = pipeline(
+            "vs_shadow",
+            "fs_shadow",
+            &box_buffers,
+            None,
+            DepthUse {
+                write: false,
+                compare: wgpu::CompareFunction::Less,
+                stencil: wgpu::StencilState {
+                    front: once,
+                    back: once,
+                    read_mask: 0xff,
+                    write_mask: 0xff,
+                },
+            },
+            &shadow_targets,
         );
         let uniforms = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("globals"),
@@ -293,10 +460,16 @@ impl Renderer {
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
+        let (cube_vertices, cube_index_list) = boxes::cube();
         let cube = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("cube"),
-            contents: bytemuck::cast_slice(&boxes::cube()),
+            contents: bytemuck::cast_slice(&cube_vertices),
             usage: wgpu::BufferUsages::VERTEX,
+        });
+        let cube_indices = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("cube indices"),
+            contents: bytemuck::cast_slice(&cube_index_list),
+            usage: wgpu::BufferUsages::INDEX,
         });
         let instances = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("boxes"),
@@ -336,14 +509,18 @@ impl Renderer {
         let readback = (readback_buffer(4), readback_buffer(1));
         Ok(Self {
             adapter: format!("{} ({:?}, {:?})", info.name, info.backend, info.device_type),
+            color_view: color.create_view(&Default::default()),
+            seg_view: seg.create_view(&Default::default()),
             device,
             queue,
             layout,
             sky,
             ground,
             boxes: boxes_pipeline,
+            shadows,
             uniforms,
             cube,
+            cube_indices,
             instances,
             color,
             seg,
@@ -351,6 +528,8 @@ impl Renderer {
             readback,
             camera,
             scratch: Vec::new(),
+            dynamic: Vec::new(),
+            stats: RenderStats::default(),
         })
     }
 
@@ -359,57 +538,19 @@ impl Renderer {
         &self.adapter
     }
 
-    /// Uploads a town: its ground map and fixed boxes.
+    /// Where the time went since the renderer was made.
+    pub fn stats(&self) -> RenderStats {
+        self.stats
+    }
+
+    /// Uploads a town: its ground map and fixed boxes (with its curbs,
+    /// traced from the ground map).
     pub fn prepare(&self, town: &Town) -> Result<TownScene, RenderError> {
         let map = GroundMap::new(town);
         let max = self.device.limits().max_texture_dimension_2d;
         if map.width > max || map.height > max {
             return Err(RenderError::TooLarge(map.width.max(map.height), max));
         }
-        let size = wgpu::Extent3d {
-            width: map.width,
-            height: map.height,
-            depth_or_array_layers: 1,
-        };
-        let texture = |format, data: &[u8]| {
-            self.device.create_texture_with_data(
-                &self.queue,
-                &wgpu::TextureDescriptor {
-                    label: Some("ground"),
-                    size,
-                    mip_level_count: 1,
-                    sample_count: 1,
-                    dimension: wgpu::TextureDimension::D2,
-                    format,
-                    usage: wgpu::TextureUsages::TEXTURE_BINDING,
-                    view_formats: &[],
-                },
-                wgpu::util::TextureDataOrder::LayerMajor,
-                data,
-            )
-        };
-        let albedo =
-            texture(wgpu::TextureFormat::Rgba8Unorm, &map.albedo).create_view(&Default::default());
-        let classes =
-            texture(wgpu::TextureFormat::R8Uint, &map.classes).create_view(&Default::default());
-        let bind_group = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("town"),
-            layout: &self.layout,
-            entries: &[
-                wgpu::BindGroupEntry {
-                    binding: 0,
-                    resource: self.uniforms.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 1,
-                    resource: wgpu::BindingResource::TextureView(&albedo),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 2,
-                    resource: wgpu::BindingResource::TextureView(&classes),
-                },
-            ],
-        });
         // The ground quad reaches far past the town (its edge texels repeat).
         let (lo, hi) = (map.lo - 2000.0, map.hi + 2000.0);
         let quad: [[f32; 3]; 6] = [
@@ -427,12 +568,75 @@ impl Renderer {
                 contents: bytemuck::cast_slice(&quad),
                 usage: wgpu::BufferUsages::VERTEX,
             });
+        let mut statics = boxes::static_boxes(town);
+        let casters = statics.len();
+        statics.extend(curb::curb_boxes(&map, town.scenery().style.curb));
         Ok(TownScene {
-            bind_group,
             ground_quad,
-            statics: boxes::static_boxes(town),
-            ground: (map.lo, map.hi, map.width, map.height),
+            statics,
+            casters,
+            map,
+            suns: Mutex::new(Vec::new()),
         })
+    }
+
+    /// The ground under `weather`'s sun, baked on first use.
+    fn sun_ground(&self, scene: &TownScene, weather: &Weather) -> Arc<SunGround> {
+        let key = (
+            weather.sun_altitude_deg.to_bits(),
+            weather.sun_azimuth_deg.to_bits(),
+        );
+        let mut suns = scene.suns.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(s) = suns.iter().find(|s| s.key == key) {
+            return s.clone();
+        }
+        let map = &scene.map;
+        let lit = shadow::sunlit(
+            map,
+            &scene.statics[..scene.casters],
+            DVec3::from(weather.sun_direction()),
+        );
+        let texture = self.device.create_texture_with_data(
+            &self.queue,
+            &wgpu::TextureDescriptor {
+                label: Some("ground"),
+                size: wgpu::Extent3d {
+                    width: map.width,
+                    height: map.height,
+                    depth_or_array_layers: 1,
+                },
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D2,
+                format: wgpu::TextureFormat::Rgba8Uint,
+                usage: wgpu::TextureUsages::TEXTURE_BINDING,
+                view_formats: &[],
+            },
+            wgpu::util::TextureDataOrder::LayerMajor,
+            &map.texels(&lit),
+        );
+        let view = texture.create_view(&Default::default());
+        let bind_group = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("town"),
+            layout: &self.layout,
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: self.uniforms.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: wgpu::BindingResource::TextureView(&view),
+                },
+            ],
+        });
+        let s = Arc::new(SunGround {
+            key,
+            sunlit: lit,
+            bind_group,
+        });
+        suns.push(s.clone());
+        s
     }
 
     /// Renders the ego's camera in `world` under `weather`.
@@ -442,11 +646,33 @@ impl Renderer {
         world: &World,
         weather: &Weather,
     ) -> Result<CameraImage, RenderError> {
-        let m = world.measurements();
+        self.render_frame(
+            scene,
+            world.town(),
+            world.measurements(),
+            &Looks::of(world),
+            weather,
+        )
+    }
+
+    /// Renders the ego's camera for measurements taken from a world of
+    /// `town` whose agents look like `looks` (a recorded frame renders the
+    /// same as the live one).
+    pub fn render_frame(
+        &mut self,
+        scene: &TownScene,
+        town: &Town,
+        m: &Measurements,
+        looks: &Looks,
+        weather: &Weather,
+    ) -> Result<CameraImage, RenderError> {
+        let t0 = std::time::Instant::now();
+        let sun_ground = self.sun_ground(scene, weather);
         let (pos, yaw) = m.ego.map_or((DVec2::ZERO, 0.0), |e| (e.pos, e.yaw));
         let pose = self.camera.pose(pos, yaw);
-        let view_proj =
-            (self.camera.projection_matrix(0.1, 1000.0) * self.camera.view_matrix(&pose)).as_mat4();
+        let view_proj_d =
+            self.camera.projection_matrix(0.1, 1000.0) * self.camera.view_matrix(&pose);
+        let view_proj = view_proj_d.as_mat4();
         let sun = weather.sun_direction();
         let c = |rgb: [u8; 3], w: f32| {
             [
@@ -456,7 +682,11 @@ impl Renderer {
                 w,
             ]
         };
-        let (glo, ghi, gw, gh) = scene.ground;
+        let sky_light = c(weather.sky_zenith, 1.0);
+        let ambient = weather.ambient as f32;
+        let sun_color = c(weather.sun_color, 1.0);
+        let on_ground = weather.sun_intensity as f32 * 1.1 * (sun[2] as f32).max(0.0);
+        let map = &scene.map;
         let globals = Globals {
             view_proj: view_proj.to_cols_array_2d(),
             inv_view_proj: view_proj.inverse().to_cols_array_2d(),
@@ -467,66 +697,94 @@ impl Renderer {
                 sun[2] as f32,
                 weather.sun_intensity as f32,
             ],
-            sun_color: c(weather.sun_color, 1.0),
-            zenith: c(weather.sky_zenith, 1.0),
+            sun_color,
+            zenith: sky_light,
             horizon: c(weather.sky_horizon, weather.visibility_m as f32),
             params: [
-                weather.ambient as f32,
+                ambient,
                 weather.wetness as f32,
                 weather.puddles as f32,
                 weather.rain as f32,
             ],
             ground: [
-                glo.x as f32,
-                glo.y as f32,
-                (1.0 / (ghi.x - glo.x)) as f32,
-                (1.0 / (ghi.y - glo.y)) as f32,
+                map.lo.x as f32,
+                map.lo.y as f32,
+                (1.0 / (map.hi.x - map.lo.x)) as f32,
+                (1.0 / (map.hi.y - map.lo.y)) as f32,
             ],
             misc: [
                 (m.frame % 1024) as f32,
-                gw as f32,
-                gh as f32,
+                map.width as f32,
+                map.height as f32,
                 weather.cloudiness as f32,
+            ],
+            // Sky light, bluish under a clear sky.
+            ambient: [
+                ambient * (0.6 * sky_light[0] + 0.4),
+                ambient * (0.6 * sky_light[1] + 0.4),
+                ambient * (0.6 * sky_light[2] + 0.4),
+                0.0,
+            ],
+            ground_sun: [
+                sun_color[0] * on_ground,
+                sun_color[1] * on_ground,
+                sun_color[2] * on_ground,
+                0.0,
             ],
         };
         self.queue
             .write_buffer(&self.uniforms, 0, bytemuck::bytes_of(&globals));
 
-        // Boxes near the camera and not behind it.
-        self.scratch.clear();
-        let eye = DVec2::new(pose.eye.x, pose.eye.y);
-        let fwd = DVec2::new(pose.forward.x, pose.forward.y).normalize_or_zero();
+        // Boxes in the frustum and the draw distance, nearest first so the
+        // depth test spares the pixels they hide.
+        let planes = frustum_planes(view_proj_d);
+        let eye = pose.eye;
         let visible = |b: &BoxInstance| {
-            let d = DVec2::new(b.centre[0] as f64, b.centre[1] as f64) - eye;
-            let r = DVec3::new(b.half[0] as f64, b.half[1] as f64, b.half[2] as f64).length();
-            d.length() < DRAW_DISTANCE + r && d.dot(fwd) > -r - 2.0
+            let (c, r) = bounding_sphere(b);
+            c.distance(eye) < DRAW_DISTANCE + r && sphere_visible(&planes, c, r)
         };
+        self.scratch.clear();
         self.scratch
             .extend(scene.statics.iter().filter(|b| visible(b)).copied());
-        let paints: Vec<_> = world.traffic().vehicles.iter().map(|v| v.paint).collect();
-        let clothes: Vec<_> = world
-            .walkers()
-            .pedestrians
-            .iter()
-            .map(|p| p.clothes)
-            .collect();
-        let heights: Vec<_> = world
-            .walkers()
-            .pedestrians
-            .iter()
-            .map(|p| p.height)
-            .collect();
-        let mut dynamic = Vec::new();
-        boxes::dynamic_boxes(world.town(), m, &paints, &clothes, &heights, &mut dynamic);
+        let sun_at = |p: DVec2| {
+            map.texel_at(p)
+                .map_or(1.0, |i| sun_ground.sunlit[i] as f32 / LIT as f32)
+        };
+        self.dynamic.clear();
+        boxes::dynamic_boxes(
+            town,
+            m,
+            &looks.paints,
+            &looks.clothes,
+            &looks.heights,
+            sun_at,
+            &mut self.dynamic,
+        );
         self.scratch
-            .extend(dynamic.into_iter().filter(|b| visible(b)));
+            .extend(self.dynamic.iter().filter(|b| visible(b)).copied());
+        let key = |b: &BoxInstance| bounding_sphere(b).0.distance_squared(eye);
+        self.scratch.sort_by(|a, b| key(a).total_cmp(&key(b)));
         self.scratch.truncate(MAX_BOXES);
+        let drawn = self.scratch.len();
+        // Shadows of what moves, where the sun is up and bright enough to
+        // cast them.
+        if sun[2] > 0.05 && globals.ground_sun.iter().any(|&v| v > 0.02) {
+            self.dynamic.clear();
+            boxes::shadow_casters(m, &looks.heights, &mut self.dynamic);
+            let near = |b: &BoxInstance| {
+                DVec2::new(b.centre[0] as f64, b.centre[1] as f64)
+                    .distance(DVec2::new(eye.x, eye.y))
+                    < SHADOW_DISTANCE
+            };
+            let room = MAX_BOXES - drawn;
+            self.scratch
+                .extend(self.dynamic.iter().filter(|b| near(b)).take(room).copied());
+        }
+        let casters = self.scratch.len() - drawn;
         self.queue
             .write_buffer(&self.instances, 0, bytemuck::cast_slice(&self.scratch));
 
         let (w, h) = self.camera.out;
-        let color_view = self.color.create_view(&Default::default());
-        let seg_view = self.seg.create_view(&Default::default());
         let mut enc = self.device.create_command_encoder(&Default::default());
         {
             let clear = |v| wgpu::Operations {
@@ -537,13 +795,13 @@ impl Renderer {
                 label: Some("camera"),
                 color_attachments: &[
                     Some(wgpu::RenderPassColorAttachment {
-                        view: &color_view,
+                        view: &self.color_view,
                         depth_slice: None,
                         resolve_target: None,
                         ops: clear(wgpu::Color::BLACK),
                     }),
                     Some(wgpu::RenderPassColorAttachment {
-                        view: &seg_view,
+                        view: &self.seg_view,
                         depth_slice: None,
                         resolve_target: None,
                         ops: clear(wgpu::Color::TRANSPARENT),
@@ -555,20 +813,40 @@ impl Renderer {
                         load: wgpu::LoadOp::Clear(1.0),
                         store: wgpu::StoreOp::Discard,
                     }),
-                    stencil_ops: None,
+                    stencil_ops: Some(wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(0),
+                        store: wgpu::StoreOp::Discard,
+                    }),
                 }),
                 timestamp_writes: None,
                 occlusion_query_set: None,
                 multiview_mask: None,
             });
-            pass.set_bind_group(0, &scene.bind_group, &[]);
+            pass.set_bind_group(0, &sun_ground.bind_group, &[]);
+            // Boxes first (nearest first), then the ground where they left
+            // it visible, then shadows on it, then the sky behind all.
+            let box_bytes = std::mem::size_of::<BoxInstance>() as u64;
+            pass.set_pipeline(&self.boxes);
+            pass.set_vertex_buffer(0, self.cube.slice(..));
+            pass.set_index_buffer(self.cube_indices.slice(..), wgpu::IndexFormat::Uint16);
+            if drawn > 0 {
+                pass.set_vertex_buffer(1, self.instances.slice(..drawn as u64 * box_bytes));
+                pass.draw_indexed(0..CUBE_INDICES, 0, 0..drawn as u32);
+            }
             pass.set_pipeline(&self.ground);
             pass.set_vertex_buffer(0, scene.ground_quad.slice(..));
             pass.draw(0..6, 0..1);
-            pass.set_pipeline(&self.boxes);
-            pass.set_vertex_buffer(0, self.cube.slice(..));
-            pass.set_vertex_buffer(1, self.instances.slice(..));
-            pass.draw(0..36, 0..self.scratch.len() as u32);
+            if casters > 0 {
+                pass.set_pipeline(&self.shadows);
+                pass.set_stencil_reference(0);
+                pass.set_vertex_buffer(0, self.cube.slice(..));
+                pass.set_vertex_buffer(
+                    1,
+                    self.instances
+                        .slice(drawn as u64 * box_bytes..self.scratch.len() as u64 * box_bytes),
+                );
+                pass.draw_indexed(0..CUBE_INDICES, 0, 0..casters as u32);
+            }
             pass.set_pipeline(&self.sky);
             pass.draw(0..3, 0..1);
         }
@@ -598,6 +876,7 @@ impl Renderer {
                 },
             );
         }
+        let t1 = std::time::Instant::now();
         self.queue.submit([enc.finish()]);
         let (a, b) = (self.readback.0.slice(..), self.readback.1.slice(..));
         a.map_async(wgpu::MapMode::Read, |_| {});
@@ -605,6 +884,7 @@ impl Renderer {
         self.device
             .poll(wgpu::PollType::wait_indefinitely())
             .map_err(|e| RenderError::Readback(e.to_string()))?;
+        let t2 = std::time::Instant::now();
         let mut rgb = Vec::with_capacity((w * h * 3) as usize);
         let mut seg = Vec::with_capacity((w * h) as usize);
         {
@@ -622,6 +902,13 @@ impl Renderer {
         }
         self.readback.0.unmap();
         self.readback.1.unmap();
+        let t3 = std::time::Instant::now();
+        self.stats.frames += 1;
+        self.stats.boxes += drawn as u64;
+        self.stats.casters += casters as u64;
+        self.stats.prepare_s += (t1 - t0).as_secs_f64();
+        self.stats.execute_s += (t2 - t1).as_secs_f64();
+        self.stats.readback_s += (t3 - t2).as_secs_f64();
         Ok(CameraImage {
             width: w,
             height: h,

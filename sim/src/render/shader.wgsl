@@ -1,5 +1,10 @@
-// samdrive's camera: one pass writes colour (RGB) and the 6-seg_class
+// samdrive's camera: one pass writes colour (RGB) and the 6-class
 // segmentation (u8) for the 200x88 benchmark camera.
+//
+// On a software rasteriser the fragment work is most of a frame, so what is
+// constant over a face (a box face's lighting, its distance fog to within a
+// pixel's worth) is computed per vertex, and the ground reads one texel that
+// carries colour, class and sunlight together.
 
 struct Globals {
     view_proj: mat4x4<f32>,
@@ -12,11 +17,13 @@ struct Globals {
     params: vec4<f32>,       // ambient, wetness, puddles, rain
     ground: vec4<f32>,       // lo.xy, 1/(hi - lo).xy
     misc: vec4<f32>,         // frame index, texture width, height, cloudiness
+    ambient: vec4<f32>,      // rgb: light where the sun does not reach
+    ground_sun: vec4<f32>,   // rgb: the sun's light on flat ground
 };
 
 @group(0) @binding(0) var<uniform> g: Globals;
-@group(0) @binding(1) var albedo_tex: texture_2d<f32>;
-@group(0) @binding(2) var class_tex: texture_2d<u32>;
+// rgb: albedo; a: class (bits 0..2) and the sun's visibility 0..31 (bits 3..7).
+@group(0) @binding(1) var ground_tex: texture_2d<u32>;
 
 struct Out {
     @location(0) color: vec4<f32>,
@@ -49,27 +56,27 @@ fn sky(dir: vec3<f32>) -> vec3<f32> {
     return c;
 }
 
-fn light(albedo: vec3<f32>, n: vec3<f32>) -> vec3<f32> {
-    let ambient = g.params.x * (0.6 * g.zenith.rgb + 0.4 * vec3<f32>(1.0, 1.0, 1.0));
-    let sun = g.sun_color.rgb * g.sun_dir.w * max(dot(n, g.sun_dir.xyz), 0.0);
-    return albedo * (ambient + sun * 1.1);
+fn fog_at(world: vec3<f32>) -> f32 {
+    let d = distance(world, g.eye.xyz);
+    return clamp(1.0 - exp(-3.0 * d / g.horizon.w), 0.0, 1.0);
 }
 
-fn finish(c: vec3<f32>, world: vec3<f32>, frag: vec2<f32>) -> vec3<f32> {
-    let d = distance(world, g.eye.xyz);
-    let fog = 1.0 - exp(-3.0 * d / g.horizon.w);
-    var out = mix(c, g.horizon.rgb, clamp(fog, 0.0, 1.0));
-    // Rain streaks: thin slanted bright lines falling with the frame index.
-    let rain = g.params.w;
-    if (rain > 0.0) {
-        let cell = vec2<f32>(floor(frag.x / 2.0 + frag.y * 0.15), floor((frag.y + g.misc.x * 9.0) / 11.0));
-        let streak = step(1.0 - rain * 0.35, hash2(cell));
-        out = mix(out, vec3<f32>(0.75, 0.78, 0.82), streak * 0.35);
+// Rain streaks: thin slanted bright lines falling with the frame index.
+fn rain(c: vec3<f32>, frag: vec2<f32>) -> vec3<f32> {
+    let cell = vec2<f32>(floor(frag.x / 2.0 + frag.y * 0.15), floor((frag.y + g.misc.x * 9.0) / 11.0));
+    let streak = step(1.0 - g.params.w * 0.35, hash2(cell));
+    return mix(c, vec3<f32>(0.75, 0.78, 0.82), streak * 0.35);
+}
+
+fn finish(c: vec3<f32>, fog: f32, frag: vec2<f32>) -> vec3<f32> {
+    var out = mix(c, g.horizon.rgb, fog);
+    if (g.params.w > 0.0) {
+        out = rain(out, frag);
     }
     return clamp(out, vec3<f32>(0.0), vec3<f32>(1.0));
 }
 
-// ---- sky: a full-screen triangle at the far plane ----
+// ---- sky: a full-screen triangle at the far plane, drawn last ----
 
 struct SkyVs {
     @builtin(position) pos: vec4<f32>,
@@ -89,13 +96,11 @@ fn vs_sky(@builtin(vertex_index) i: u32) -> SkyVs {
 fn fs_sky(v: SkyVs) -> Out {
     let far = g.inv_view_proj * vec4<f32>(v.ndc, 1.0, 1.0);
     let dir = normalize(far.xyz / far.w - g.eye.xyz);
-    var o: Out;
     var c = sky(dir);
     if (g.params.w > 0.0) {
-        let frag = v.pos.xy;
-        let cell = vec2<f32>(floor(frag.x / 2.0 + frag.y * 0.15), floor((frag.y + g.misc.x * 9.0) / 11.0));
-        c = mix(c, vec3<f32>(0.75, 0.78, 0.82), step(1.0 - g.params.w * 0.35, hash2(cell)) * 0.35);
+        c = rain(c, v.pos.xy);
     }
+    var o: Out;
     o.color = vec4<f32>(c, 1.0);
     o.seg_class = 0u;
     return o;
@@ -108,6 +113,13 @@ struct GroundVs {
     @location(0) world: vec3<f32>,
 };
 
+fn ground_texel(xy: vec2<f32>) -> vec4<u32> {
+    let uv = (xy - g.ground.xy) * g.ground.zw;
+    let size = vec2<f32>(g.misc.y, g.misc.z);
+    let texel = vec2<i32>(clamp(vec2<f32>(uv.x, 1.0 - uv.y) * size, vec2<f32>(0.0), size - 1.0));
+    return textureLoad(ground_tex, texel, 0);
+}
+
 @vertex
 fn vs_ground(@location(0) p: vec3<f32>) -> GroundVs {
     var o: GroundVs;
@@ -118,40 +130,35 @@ fn vs_ground(@location(0) p: vec3<f32>) -> GroundVs {
 
 @fragment
 fn fs_ground(v: GroundVs) -> Out {
-    let uv = (v.world.xy - g.ground.xy) * g.ground.zw;
-    let size = vec2<f32>(g.misc.y, g.misc.z);
-    let texel = vec2<i32>(clamp(vec2<f32>(uv.x, 1.0 - uv.y) * size, vec2<f32>(0.0), size - 1.0));
-    let seg_class = textureLoad(class_tex, texel, 0).r;
-    var albedo = textureLoad(albedo_tex, texel, 0).rgb;
-    let n = vec3<f32>(0.0, 0.0, 1.0);
-    var c = light(albedo, n);
-    // Dry weathers skip the wet shading (it would add nothing): on a
-    // software rasteriser this per-pixel work is most of a frame.
+    let t = ground_texel(v.world.xy);
+    let seg_class = t.a & 7u;
+    let sunlit = f32(t.a >> 3u) / 31.0;
+    let albedo = vec3<f32>(t.rgb) / 255.0;
+    var c = albedo * (g.ambient.rgb + g.ground_sun.rgb * sunlit);
+    // Dry weathers skip the wet shading (it would add nothing).
     if ((seg_class == 3u || seg_class == 2u) && (g.params.y > 0.0 || g.params.z > 0.0)) {
         // Wet surfaces darken and mirror the sky; puddles lie in patches.
         let wet = g.params.y;
         let puddle = smoothstep(0.55, 0.7, noise(v.world.xy * 0.15) * 0.7 + noise(v.world.xy * 0.6) * 0.3) * g.params.z;
         let view = normalize(v.world - g.eye.xyz);
-        let refl = sky(reflect(view, n));
+        let refl = sky(reflect(view, vec3<f32>(0.0, 0.0, 1.0)));
         let shine = clamp(wet * 0.35 + puddle * 0.8, 0.0, 0.9);
         c = mix(c * (1.0 - wet * 0.45), refl * 0.8, shine * (0.4 + 0.6 * pow(1.0 - abs(view.z), 3.0)));
     }
     var o: Out;
-    o.color = vec4<f32>(finish(c, v.world, v.pos.xy), 1.0);
+    o.color = vec4<f32>(finish(c, fog_at(v.world), v.pos.xy), 1.0);
     o.seg_class = seg_class;
     return o;
 }
 
-// ---- boxes: every building, tree, pole, light, vehicle and pedestrian ----
+// ---- boxes: every building, tree, pole, curb, light, vehicle and pedestrian ----
 
 struct BoxVs {
     @builtin(position) pos: vec4<f32>,
-    @location(0) world: vec3<f32>,
-    @location(1) normal: vec3<f32>,
-    @location(2) color: vec4<f32>,
+    @location(0) albedo_fog: vec4<f32>,    // rgb, fog
+    @location(1) shade_windows: vec4<f32>, // light on this face; 1 on a facade with windows
+    @location(2) storeys: vec2<f32>,       // along the facade / up, in window units
     @location(3) @interpolate(flat) seg_class: u32,
-    @location(4) local: vec3<f32>,
-    @location(5) half: vec3<f32>,
 };
 
 @vertex
@@ -161,43 +168,87 @@ fn vs_box(
     @location(2) centre: vec4<f32>,  // xyz, w = yaw
     @location(3) half: vec4<f32>,    // xyz, w = seg_class
     @location(4) color: vec4<f32>,   // rgb, a = material
+    @location(5) light: vec4<f32>,   // x = the sun's visibility at the box
 ) -> BoxVs {
     let c = cos(centre.w);
     let s = sin(centre.w);
     let l = corner * half.xyz;
     let w = vec3<f32>(centre.x + c * l.x - s * l.y, centre.y + s * l.x + c * l.y, centre.z + l.z);
+    let n = vec3<f32>(c * normal.x - s * normal.y, s * normal.x + c * normal.y, normal.z);
+    let material = color.a;
+    var shade = g.ambient.rgb + g.sun_color.rgb * (g.sun_dir.w * 1.1 * light.x * max(dot(n, g.sun_dir.xyz), 0.0));
+    if (material > 1.5) {
+        shade += vec3<f32>(0.9); // a lit lamp glows
+    }
+    let facade = material > 0.5 && material < 1.5 && abs(normal.z) < 0.5;
+    // Facades: windows 2.6 m apart, one storey (3.1 m) high.
+    let along = select(l.y + half.y, l.x + half.x, abs(normal.x) < 0.5);
     var o: BoxVs;
     o.pos = g.view_proj * vec4<f32>(w, 1.0);
-    o.world = w;
-    o.normal = vec3<f32>(c * normal.x - s * normal.y, s * normal.x + c * normal.y, normal.z);
-    o.color = color;
+    o.albedo_fog = vec4<f32>(color.rgb, fog_at(w));
+    o.shade_windows = vec4<f32>(shade, select(0.0, 1.0, facade));
+    o.storeys = vec2<f32>(along / 2.6, (l.z + half.z) / 3.1);
     o.seg_class = u32(half.w);
-    o.local = l;
-    o.half = half.xyz;
     return o;
 }
 
 @fragment
 fn fs_box(v: BoxVs) -> Out {
-    var albedo = v.color.rgb;
-    let material = v.color.a;
-    var emissive = vec3<f32>(0.0);
-    if (material > 0.5 && material < 1.5 && abs(v.normal.z) < 0.5) {
-        // Facades: rows of windows, one storey (3.1 m) apart.
-        let along = select(v.local.y + v.half.y, v.local.x + v.half.x, abs(v.normal.x) < 0.5);
-        let up = v.local.z + v.half.z;
-        let wx = fract(along / 2.6);
-        let wz = fract(up / 3.1);
-        if (wx > 0.25 && wx < 0.8 && wz > 0.35 && wz < 0.8 && up > 1.0) {
-            albedo = vec3<f32>(0.22, 0.28, 0.36) + 0.1 * hash2(floor(vec2<f32>(along / 2.6, up / 3.1)));
+    var albedo = v.albedo_fog.rgb;
+    if (v.shade_windows.w > 0.5) {
+        let f = fract(v.storeys);
+        if (f.x > 0.25 && f.x < 0.8 && f.y > 0.35 && f.y < 0.8 && v.storeys.y > 0.33) {
+            albedo = vec3<f32>(0.22, 0.28, 0.36) + 0.1 * hash2(floor(v.storeys));
         }
     }
-    if (material > 1.5) {
-        emissive = v.color.rgb * 0.9;
-    }
-    let c = light(albedo, normalize(v.normal)) + emissive;
     var o: Out;
-    o.color = vec4<f32>(finish(c, v.world, v.pos.xy), 1.0);
+    o.color = vec4<f32>(finish(albedo * v.shade_windows.rgb, v.albedo_fog.w, v.pos.xy), 1.0);
     o.seg_class = v.seg_class;
+    return o;
+}
+
+// ---- shadows of what moves: each caster box flattened onto the ground
+// along the sun; the stencil darkens a pixel once however many overlap ----
+
+struct ShadowVs {
+    @builtin(position) pos: vec4<f32>,
+    @location(0) world: vec3<f32>,
+};
+
+@vertex
+fn vs_shadow(
+    @location(0) corner: vec3<f32>,
+    @location(1) normal: vec3<f32>,
+    @location(2) centre: vec4<f32>,
+    @location(3) half: vec4<f32>,
+    @location(4) color: vec4<f32>,
+    @location(5) light: vec4<f32>,
+) -> ShadowVs {
+    let c = cos(centre.w);
+    let s = sin(centre.w);
+    let l = corner * half.xyz;
+    let w = vec3<f32>(centre.x + c * l.x - s * l.y, centre.y + s * l.x + c * l.y, centre.z + l.z);
+    // Along the sun down to 2 cm above the ground (in front of it in depth).
+    let p = vec3<f32>(w.xy - g.sun_dir.xy * (w.z / g.sun_dir.z), 0.02);
+    var o: ShadowVs;
+    o.pos = g.view_proj * vec4<f32>(p, 1.0);
+    o.world = p;
+    return o;
+}
+
+@fragment
+fn fs_shadow(v: ShadowVs) -> Out {
+    // Where a building's shadow already lies, the sun is already gone.
+    let sunlit = f32(ground_texel(v.world.xy).a >> 3u) / 31.0;
+    if (sunlit <= 0.0) {
+        discard;
+    }
+    // The blend multiplies what is there by this: shadowed over lit ground
+    // light, faded by the fog like the ground under it.
+    let lit = g.ambient.rgb + g.ground_sun.rgb;
+    let dark = mix(vec3<f32>(1.0), g.ambient.rgb / max(lit, vec3<f32>(1e-3)), sunlit);
+    var o: Out;
+    o.color = vec4<f32>(mix(dark, vec3<f32>(1.0), fog_at(v.world)), 1.0);
+    o.seg_class = 0u;
     return o;
 }
