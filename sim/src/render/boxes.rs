@@ -6,6 +6,7 @@
 use bytemuck::{Pod, Zeroable};
 use glam::DVec2;
 
+use super::Looks;
 use crate::geom::dir_of;
 use crate::town::{Rgb, Town};
 use crate::world::{LightState, Measurements};
@@ -196,20 +197,26 @@ pub fn static_boxes(town: &Town) -> Vec<BoxInstance> {
     out
 }
 
-/// Boxes that move or change: vehicles, pedestrians, the lit lamps.
+/// Boxes that move or change: vehicles, pedestrians, the lit lamps, for
+/// those `near` keeps (given a ground position and a radius around a point
+/// 1 m above it, so culled agents cost no boxes). `sun_at` says how much
+/// sun reaches a ground position.
 pub fn dynamic_boxes(
     town: &Town,
     m: &Measurements,
-    paints: &[Rgb],
-    clothes: &[Rgb],
-    heights: &[f64],
+    looks: &Looks,
     sun_at: impl Fn(DVec2) -> f32,
+    near: impl Fn(DVec2, f64) -> bool,
     out: &mut Vec<BoxInstance>,
 ) {
+    let (paints, clothes, heights) = (&looks.paints, &looks.clothes, &looks.heights);
     for l in town.lights() {
         let Some(state) = m.lights.get(l.id) else {
             continue;
         };
+        if !near(l.pos, 3.5) {
+            continue;
+        }
         let (z, color) = match state {
             LightState::Red => (4.05, [1.0, 0.1, 0.05]),
             LightState::Yellow => (3.8, [1.0, 0.8, 0.0]),
@@ -231,6 +238,9 @@ pub fn dynamic_boxes(
         b
     };
     for (i, v) in m.vehicles.iter().enumerate() {
+        if !near(v.pos, 0.5 * v.size.0.max(v.size.1) + 1.0) {
+            continue;
+        }
         let start = out.len();
         let paint = rgb(paints.get(i).copied().unwrap_or([180, 180, 180]));
         out.push(standing(
@@ -272,6 +282,9 @@ pub fn dynamic_boxes(
         }
     }
     for (i, p) in m.pedestrians.iter().enumerate() {
+        if !near(p.pos, 1.5) {
+            continue;
+        }
         let start = out.len();
         let h = heights.get(i).copied().unwrap_or(1.75);
         let cloth = rgb(clothes.get(i).copied().unwrap_or([100, 100, 100]));

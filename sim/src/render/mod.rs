@@ -739,9 +739,11 @@ impl Renderer {
         // depth test spares the pixels they hide.
         let planes = frustum_planes(view_proj_d);
         let eye = pose.eye;
+        let visible_sphere =
+            |c: DVec3, r: f64| c.distance(eye) < DRAW_DISTANCE + r && sphere_visible(&planes, c, r);
         let visible = |b: &BoxInstance| {
             let (c, r) = bounding_sphere(b);
-            c.distance(eye) < DRAW_DISTANCE + r && sphere_visible(&planes, c, r)
+            visible_sphere(c, r)
         };
         self.scratch.clear();
         self.scratch
@@ -751,15 +753,8 @@ impl Renderer {
                 .map_or(1.0, |i| sun_ground.sunlit[i] as f32 / LIT as f32)
         };
         self.dynamic.clear();
-        boxes::dynamic_boxes(
-            town,
-            m,
-            &looks.paints,
-            &looks.clothes,
-            &looks.heights,
-            sun_at,
-            &mut self.dynamic,
-        );
+        let near = |p: DVec2, r: f64| visible_sphere(DVec3::new(p.x, p.y, 1.0), r);
+        boxes::dynamic_boxes(town, m, looks, sun_at, near, &mut self.dynamic);
         self.scratch
             .extend(self.dynamic.iter().filter(|b| visible(b)).copied());
         let key = |b: &BoxInstance| bounding_sphere(b).0.distance_squared(eye);
