@@ -766,14 +766,29 @@ impl Renderer {
         if sun[2] > 0.05 && globals.ground_sun.iter().any(|&v| v > 0.02) {
             self.dynamic.clear();
             boxes::shadow_casters(m, &looks.heights, &mut self.dynamic);
-            let near = |b: &BoxInstance| {
-                DVec2::new(b.centre[0] as f64, b.centre[1] as f64)
-                    .distance(DVec2::new(eye.x, eye.y))
-                    < SHADOW_DISTANCE
+            let drift = DVec2::new(sun[0], sun[1]) / sun[2];
+            let casts = |b: &BoxInstance| {
+                let base = DVec2::new(b.centre[0] as f64, b.centre[1] as f64);
+                if base.distance(DVec2::new(eye.x, eye.y)) >= SHADOW_DISTANCE {
+                    return false;
+                }
+                // A shadow that falls wholly into a building's is not
+                // drawn (at sunset, many): sampled every 0.5 m along the
+                // lines its centre and its four corners cast.
+                let tip = drift * (2.0 * b.half[2] as f64);
+                let steps = (tip.length() / 0.5).ceil().max(1.0) as usize;
+                let (sy, cy) = (b.centre[3] as f64).sin_cos();
+                let (hx, hy) = (b.half[0] as f64, b.half[1] as f64);
+                [(0.0, 0.0), (hx, hy), (hx, -hy), (-hx, hy), (-hx, -hy)]
+                    .into_iter()
+                    .map(|(x, y)| base + DVec2::new(cy * x - sy * y, sy * x + cy * y))
+                    .any(|from| {
+                        (0..=steps).any(|k| sun_at(from - tip * (k as f64 / steps as f64)) > 0.0)
+                    })
             };
             let room = MAX_BOXES - drawn;
             self.scratch
-                .extend(self.dynamic.iter().filter(|b| near(b)).take(room).copied());
+                .extend(self.dynamic.iter().filter(|b| casts(b)).take(room).copied());
         }
         let casters = self.scratch.len() - drawn;
         self.queue

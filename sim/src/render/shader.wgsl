@@ -238,11 +238,11 @@ fn vs_shadow(
 
 @fragment
 fn fs_shadow(v: ShadowVs) -> Out {
-    // Where a building's shadow already lies, the sun is already gone.
+    // Where a building's shadow already lies, the sun is already gone (the
+    // factor is 1 there). No discard: so the stencil test can run before
+    // the shader, which then runs once per pixel however many faces and
+    // casters overlap there.
     let sunlit = f32(ground_texel(v.world.xy).a >> 3u) / 31.0;
-    if (sunlit <= 0.0) {
-        discard;
-    }
     // The blend multiplies what is there by this: shadowed over lit ground
     // light, faded by the fog like the ground under it.
     let lit = g.ambient.rgb + g.ground_sun.rgb;
