@@ -4,8 +4,10 @@
 //! driver (lavapipe); with one, on the GPU, with no change.
 
 mod boxes;
+mod cull;
 mod curb;
 mod ground;
+mod scene;
 mod shadow;
 
 use bytemuck::{Pod, Zeroable};
@@ -15,12 +17,15 @@ use wgpu::util::DeviceExt;
 pub use boxes::{BoxInstance, class};
 pub use curb::{CURB_HEIGHT_M, curb_boxes, road_outlines};
 pub use ground::{GroundMap, TEXEL_M};
+pub use scene::{Looks, TownScene};
 pub use shadow::{LIT, sunlit};
 
 use std::sync::{Arc, Mutex};
 
+use scene::SunGround;
+
 use crate::camera::CameraSpec;
-use crate::town::{Rgb, Town};
+use crate::town::Town;
 use crate::weather::Weather;
 use crate::world::{Measurements, World};
 
@@ -120,62 +125,6 @@ struct Globals {
     ground_sun: [f32; 4],
 }
 
-/// How each agent of a world looks (paint, clothes, height): fixed for the
-/// world's life, so a caller rendering many frames of it collects it once.
-#[derive(Clone, Debug, Default)]
-pub struct Looks {
-    /// Paint of each NPC vehicle.
-    pub paints: Vec<Rgb>,
-    /// Clothes of each pedestrian.
-    pub clothes: Vec<Rgb>,
-    /// Height of each pedestrian, m.
-    pub heights: Vec<f64>,
-}
-
-impl Looks {
-    /// The looks of `world`'s agents.
-    pub fn of(world: &World) -> Self {
-        let peds = &world.walkers().pedestrians;
-        Self {
-            paints: world.traffic().vehicles.iter().map(|v| v.paint).collect(),
-            clothes: peds.iter().map(|p| p.clothes).collect(),
-            heights: peds.iter().map(|p| p.height).collect(),
-        }
-    }
-}
-
-/// The ground lit by one sun: the texture with the fixed boxes' shadows
-/// baked into it, and the same visibility on the CPU for what moves.
-struct SunGround {
-    key: (u64, u64),
-    sunlit: Vec<u8>,
-    bind_group: wgpu::BindGroup,
-}
-
-/// Per-town resources: the ground map, the fixed boxes, and the ground
-/// texture for each sun direction met so far (built on first use: CARLA's
-/// 14 presets have two suns, noon and sunset).
-pub struct TownScene {
-    ground_quad: wgpu::Buffer,
-    statics: Vec<BoxInstance>,
-    casters: usize,
-    map: GroundMap,
-    suns: Mutex<Vec<Arc<SunGround>>>,
-}
-
-impl TownScene {
-    /// The town's fixed boxes (buildings, trees, poles, fences, traffic
-    /// lights, then the curbs).
-    pub fn boxes(&self) -> &[BoxInstance] {
-        &self.statics
-    }
-
-    /// The rasterised ground.
-    pub fn ground(&self) -> &GroundMap {
-        &self.map
-    }
-}
-
 /// Boxes farther than this from the camera are not drawn, m.
 pub const DRAW_DISTANCE: f64 = 150.0;
 /// What moves casts a shadow only this close to the camera, m.
@@ -233,27 +182,6 @@ impl DepthUse {
             stencil: Default::default(),
         }
     }
-}
-
-/// The six planes of the view frustum (inside: `n·p + d ≥ 0`), from the
-/// view-projection matrix (depth 0..1).
-fn frustum_planes(m: glam::DMat4) -> [glam::DVec4; 6] {
-    let (r0, r1, r2, r3) = (m.row(0), m.row(1), m.row(2), m.row(3));
-    [r3 + r0, r3 - r0, r3 + r1, r3 - r1, r2, r3 - r2]
-}
-
-/// Whether a sphere touches the frustum.
-fn sphere_visible(planes: &[glam::DVec4; 6], c: DVec3, r: f64) -> bool {
-    planes
-        .iter()
-        .all(|p| p.truncate().dot(c) + p.w >= -r * p.truncate().length())
-}
-
-fn bounding_sphere(b: &BoxInstance) -> (DVec3, f64) {
-    (
-        DVec3::new(b.centre[0] as f64, b.centre[1] as f64, b.centre[2] as f64),
-        DVec3::new(b.half[0] as f64, b.half[1] as f64, b.half[2] as f64).length(),
-    )
 }
 
 impl Renderer {
@@ -737,14 +665,9 @@ impl Renderer {
 
         // Boxes in the frustum and the draw distance, nearest first so the
         // depth test spares the pixels they hide.
-        let planes = frustum_planes(view_proj_d);
         let eye = pose.eye;
-        let visible_sphere =
-            |c: DVec3, r: f64| c.distance(eye) < DRAW_DISTANCE + r && sphere_visible(&planes, c, r);
-        let visible = |b: &BoxInstance| {
-            let (c, r) = bounding_sphere(b);
-            visible_sphere(c, r)
-        };
+        let frustum = cull::Frustum::new(view_proj_d, eye, DRAW_DISTANCE);
+        let visible = |b: &BoxInstance| frustum.sees_box(b);
         self.scratch.clear();
         self.scratch
             .extend(scene.statics.iter().filter(|b| visible(b)).copied());
@@ -753,11 +676,11 @@ impl Renderer {
                 .map_or(1.0, |i| sun_ground.sunlit[i] as f32 / LIT as f32)
         };
         self.dynamic.clear();
-        let near = |p: DVec2, r: f64| visible_sphere(DVec3::new(p.x, p.y, 1.0), r);
+        let near = |p: DVec2, r: f64| frustum.sees(DVec3::new(p.x, p.y, 1.0), r);
         boxes::dynamic_boxes(town, m, looks, sun_at, near, &mut self.dynamic);
         self.scratch
             .extend(self.dynamic.iter().filter(|b| visible(b)).copied());
-        let key = |b: &BoxInstance| bounding_sphere(b).0.distance_squared(eye);
+        let key = |b: &BoxInstance| cull::bounding_sphere(b).0.distance_squared(eye);
         self.scratch.sort_by(|a, b| key(a).total_cmp(&key(b)));
         self.scratch.truncate(MAX_BOXES);
         let drawn = self.scratch.len();
