@@ -6,7 +6,7 @@ mod common;
 use std::path::Path;
 
 use sim::geom::yaw_of;
-use sim::render::{CURB_HEIGHT_M, CameraImage, LIT, Renderer, class, sunlit};
+use sim::render::{CURB_HEIGHT_M, CameraImage, LIT, Renderer, class, shade_heights, sunlit};
 use sim::town::LaneKind;
 use sim::weather::Weather;
 use sim::world::{Control, Scenario, World};
@@ -180,6 +180,31 @@ fn sunset_shadows_are_long_and_what_moves_casts_one() {
         "noon: {noon:.2} of the road in shade"
     );
     assert!(sunset > 0.5, "sunset: {sunset:.2} of the road in shade");
+
+    // The coarse shade-height map (what facades and cars are shaded by)
+    // agrees with the ground's own shadows: shade above a cell exactly
+    // where the ground is dark, but for cells the shadow's edge crosses.
+    for id in [1u8, 8] {
+        let sun = glam::DVec3::from(weather(id).sun_direction());
+        let lit = sunlit(map, scene.boxes(), sun);
+        let heights = shade_heights(map, scene.boxes(), sun);
+        let (mut agree, mut n) = (0usize, 0usize);
+        for i in (0..lit.len()).step_by(97) {
+            let (x, y) = (
+                (i % map.width as usize) as u32,
+                (i / map.width as usize) as u32,
+            );
+            let dark = lit[i] < LIT;
+            let shaded = heights.at(map.texel_centre(x, y)) > 0.0;
+            agree += (dark == shaded) as usize;
+            n += 1;
+        }
+        let share = agree as f64 / n as f64;
+        assert!(
+            share > 0.95,
+            "weather {id}: shade heights agree on {share:.3}"
+        );
+    }
 
     // A parked car darkens the ground beside it at noon, and only its colour.
     let mut w = common::empty_world(&t);

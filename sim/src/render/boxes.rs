@@ -44,9 +44,6 @@ pub struct BoxInstance {
     pub half: [f32; 4],
     /// Colour (linear 0..1) and material.
     pub color: [f32; 4],
-    /// How much of the sun reaches the box (1 in the open, 0 in a
-    /// building's shadow); the other three are unused.
-    pub light: [f32; 4],
 }
 
 fn rgb(c: Rgb) -> [f32; 3] {
@@ -81,7 +78,6 @@ pub fn standing(
             class as f32,
         ],
         color: [color[0], color[1], color[2], material],
-        light: [1.0, 0.0, 0.0, 0.0],
     }
 }
 
@@ -199,13 +195,11 @@ pub fn static_boxes(town: &Town) -> Vec<BoxInstance> {
 
 /// Boxes that move or change: vehicles, pedestrians, the lit lamps, for
 /// those `near` keeps (given a ground position and a radius around a point
-/// 1 m above it, so culled agents cost no boxes). `sun_at` says how much
-/// sun reaches a ground position.
+/// 1 m above it, so culled agents cost no boxes).
 pub fn dynamic_boxes(
     town: &Town,
     m: &Measurements,
     looks: &Looks,
-    sun_at: impl Fn(DVec2) -> f32,
     near: impl Fn(DVec2, f64) -> bool,
     out: &mut Vec<BoxInstance>,
 ) {
@@ -233,15 +227,10 @@ pub fn dynamic_boxes(
             GLOW,
         ));
     }
-    let lit = |mut b: BoxInstance, at: DVec2| {
-        b.light[0] = sun_at(at);
-        b
-    };
     for (i, v) in m.vehicles.iter().enumerate() {
         if !near(v.pos, 0.5 * v.size.0.max(v.size.1) + 1.0) {
             continue;
         }
-        let start = out.len();
         let paint = rgb(paints.get(i).copied().unwrap_or([180, 180, 180]));
         out.push(standing(
             v.pos,
@@ -277,15 +266,11 @@ pub fn dynamic_boxes(
                 ));
             }
         }
-        for b in &mut out[start..] {
-            *b = lit(*b, v.pos);
-        }
     }
     for (i, p) in m.pedestrians.iter().enumerate() {
         if !near(p.pos, 1.5) {
             continue;
         }
-        let start = out.len();
         let h = heights.get(i).copied().unwrap_or(1.75);
         let cloth = rgb(clothes.get(i).copied().unwrap_or([100, 100, 100]));
         out.push(standing(
@@ -315,9 +300,6 @@ pub fn dynamic_boxes(
             [0.85, 0.68, 0.55],
             PLAIN,
         ));
-        for b in &mut out[start..] {
-            *b = lit(*b, p.pos);
-        }
     }
 }
 

@@ -18,7 +18,7 @@ pub use boxes::{BoxInstance, class};
 pub use curb::{CURB_HEIGHT_M, curb_boxes, road_outlines};
 pub use ground::{GroundMap, TEXEL_M};
 pub use scene::{Looks, TownScene};
-pub use shadow::{LIT, sunlit};
+pub use shadow::{LIT, SHADE_CELL_M, SHADE_UNIT_M, ShadeHeights, shade_heights, sunlit};
 
 use std::sync::{Arc, Mutex};
 
@@ -123,6 +123,7 @@ struct Globals {
     misc: [f32; 4],
     ambient: [f32; 4],
     ground_sun: [f32; 4],
+    shade: [f32; 4],
 }
 
 /// Boxes farther than this from the camera are not drawn, m.
@@ -234,6 +235,16 @@ impl Renderer {
                     },
                     count: None,
                 },
+                wgpu::BindGroupLayoutEntry {
+                    binding: 2,
+                    visibility: wgpu::ShaderStages::VERTEX,
+                    ty: wgpu::BindingType::Texture {
+                        sample_type: wgpu::TextureSampleType::Uint,
+                        view_dimension: wgpu::TextureViewDimension::D2,
+                        multisampled: false,
+                    },
+                    count: None,
+                },
             ],
         });
         let pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
@@ -336,9 +347,7 @@ impl Renderer {
             &targets,
         );
         let cube_attrs = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3];
-        let inst_attrs = wgpu::vertex_attr_array![
-            2 => Float32x4, 3 => Float32x4, 4 => Float32x4, 5 => Float32x4
-        ];
+        let inst_attrs = wgpu::vertex_attr_array![2 => Float32x4, 3 => Float32x4, 4 => Float32x4];
         let box_buffers = [
             Some(wgpu::VertexBufferLayout {
                 array_stride: 24,
@@ -524,26 +533,46 @@ impl Renderer {
             &scene.statics[..scene.casters],
             DVec3::from(weather.sun_direction()),
         );
-        let texture = self.device.create_texture_with_data(
-            &self.queue,
-            &wgpu::TextureDescriptor {
-                label: Some("ground"),
-                size: wgpu::Extent3d {
-                    width: map.width,
-                    height: map.height,
-                    depth_or_array_layers: 1,
-                },
-                mip_level_count: 1,
-                sample_count: 1,
-                dimension: wgpu::TextureDimension::D2,
-                format: wgpu::TextureFormat::Rgba8Uint,
-                usage: wgpu::TextureUsages::TEXTURE_BINDING,
-                view_formats: &[],
-            },
-            wgpu::util::TextureDataOrder::LayerMajor,
+        let shade = shadow::shade_heights(
+            map,
+            &scene.statics[..scene.casters],
+            DVec3::from(weather.sun_direction()),
+        );
+        let texture = |label, (width, height): (usize, usize), format, data: &[u8]| {
+            self.device
+                .create_texture_with_data(
+                    &self.queue,
+                    &wgpu::TextureDescriptor {
+                        label: Some(label),
+                        size: wgpu::Extent3d {
+                            width: width as u32,
+                            height: height as u32,
+                            depth_or_array_layers: 1,
+                        },
+                        mip_level_count: 1,
+                        sample_count: 1,
+                        dimension: wgpu::TextureDimension::D2,
+                        format,
+                        usage: wgpu::TextureUsages::TEXTURE_BINDING,
+                        view_formats: &[],
+                    },
+                    wgpu::util::TextureDataOrder::LayerMajor,
+                    data,
+                )
+                .create_view(&Default::default())
+        };
+        let view = texture(
+            "ground",
+            (map.width as usize, map.height as usize),
+            wgpu::TextureFormat::Rgba8Uint,
             &map.texels(&lit),
         );
-        let view = texture.create_view(&Default::default());
+        let shade_view = texture(
+            "shade heights",
+            (shade.width, shade.height),
+            wgpu::TextureFormat::R8Uint,
+            &shade.units,
+        );
         let bind_group = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("town"),
             layout: &self.layout,
@@ -556,11 +585,16 @@ impl Renderer {
                     binding: 1,
                     resource: wgpu::BindingResource::TextureView(&view),
                 },
+                wgpu::BindGroupEntry {
+                    binding: 2,
+                    resource: wgpu::BindingResource::TextureView(&shade_view),
+                },
             ],
         });
         let s = Arc::new(SunGround {
             key,
             sunlit: lit,
+            shade: (shade.west, shade.north, shade.width, shade.height),
             bind_group,
         });
         suns.push(s.clone());
@@ -659,6 +693,12 @@ impl Renderer {
                 sun_color[2] * on_ground,
                 0.0,
             ],
+            shade: [
+                sun_ground.shade.0 as f32,
+                sun_ground.shade.1 as f32,
+                sun_ground.shade.2 as f32,
+                sun_ground.shade.3 as f32,
+            ],
         };
         self.queue
             .write_buffer(&self.uniforms, 0, bytemuck::bytes_of(&globals));
@@ -677,7 +717,7 @@ impl Renderer {
         };
         self.dynamic.clear();
         let near = |p: DVec2, r: f64| frustum.sees(DVec3::new(p.x, p.y, 1.0), r);
-        boxes::dynamic_boxes(town, m, looks, sun_at, near, &mut self.dynamic);
+        boxes::dynamic_boxes(town, m, looks, near, &mut self.dynamic);
         self.scratch
             .extend(self.dynamic.iter().filter(|b| visible(b)).copied());
         let key = |b: &BoxInstance| cull::bounding_sphere(b).0.distance_squared(eye);
@@ -848,5 +888,19 @@ impl Renderer {
             rgb,
             seg,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_shader_reads_shade_heights_in_shadow_rs_units() {
+        let src = include_str!("shader.wgsl");
+        for (name, v) in [("SHADE_CELL", SHADE_CELL_M), ("SHADE_UNIT", SHADE_UNIT_M)] {
+            let line = format!("const {name}: f32 = {:?};", v as f32);
+            assert!(src.contains(&line), "shader.wgsl lacks `{line}`");
+        }
     }
 }

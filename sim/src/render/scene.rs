@@ -37,6 +37,8 @@ impl Looks {
 pub(super) struct SunGround {
     pub(super) key: (u64, u64),
     pub(super) sunlit: Vec<u8>,
+    /// The shade-height map's west and north edges and size in cells.
+    pub(super) shade: (f64, f64, usize, usize),
     pub(super) bind_group: wgpu::BindGroup,
 }
 

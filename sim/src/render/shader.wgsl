@@ -19,11 +19,16 @@ struct Globals {
     misc: vec4<f32>,         // frame index, texture width, height, cloudiness
     ambient: vec4<f32>,      // rgb: light where the sun does not reach
     ground_sun: vec4<f32>,   // rgb: the sun's light on flat ground
+    shade: vec4<f32>,        // shade-height map: west, north edges; width, height in cells
 };
 
 @group(0) @binding(0) var<uniform> g: Globals;
 // rgb: albedo; a: class (bits 0..2) and the sun's visibility 0..31 (bits 3..7).
 @group(0) @binding(1) var ground_tex: texture_2d<u32>;
+// How high the fixed boxes' shade reaches above each cell (shadow.rs).
+@group(0) @binding(2) var shade_tex: texture_2d<u32>;
+const SHADE_CELL: f32 = 0.5;
+const SHADE_UNIT: f32 = 0.25;
 
 struct Out {
     @location(0) color: vec4<f32>,
@@ -120,6 +125,32 @@ fn ground_texel(xy: vec2<f32>) -> vec4<u32> {
     return textureLoad(ground_tex, texel, 0);
 }
 
+// The class and the sun's visibility packed in a ground texel's alpha.
+fn class_of(t: vec4<u32>) -> u32 {
+    return t.a & 7u;
+}
+
+fn sunlit_of(t: vec4<u32>) -> f32 {
+    return f32(t.a >> 3u) / 31.0;
+}
+
+// A unit-cube corner of a box instance (centre xyz + yaw, half extents) in
+// the world.
+fn box_corner(corner: vec3<f32>, centre: vec4<f32>, half: vec3<f32>) -> vec3<f32> {
+    let c = cos(centre.w);
+    let s = sin(centre.w);
+    let l = corner * half;
+    return vec3<f32>(centre.x + c * l.x - s * l.y, centre.y + s * l.x + c * l.y, centre.z + l.z);
+}
+
+// How far above the shade at `xy` a point at height `z` is, m (below 0: in
+// a building's shadow).
+fn above_shade(xy: vec2<f32>, z: f32) -> f32 {
+    let size = g.shade.zw;
+    let cell = vec2<i32>(clamp(vec2<f32>(xy.x - g.shade.x, g.shade.y - xy.y) / SHADE_CELL, vec2<f32>(0.0), size - 1.0));
+    return z - f32(textureLoad(shade_tex, cell, 0).r) * SHADE_UNIT;
+}
+
 @vertex
 fn vs_ground(@location(0) p: vec3<f32>) -> GroundVs {
     var o: GroundVs;
@@ -131,8 +162,8 @@ fn vs_ground(@location(0) p: vec3<f32>) -> GroundVs {
 @fragment
 fn fs_ground(v: GroundVs) -> Out {
     let t = ground_texel(v.world.xy);
-    let seg_class = t.a & 7u;
-    let sunlit = f32(t.a >> 3u) / 31.0;
+    let seg_class = class_of(t);
+    let sunlit = sunlit_of(t);
     let albedo = vec3<f32>(t.rgb) / 255.0;
     var c = albedo * (g.ambient.rgb + g.ground_sun.rgb * sunlit);
     // Dry weathers skip the wet shading (it would add nothing).
@@ -156,8 +187,8 @@ fn fs_ground(v: GroundVs) -> Out {
 struct BoxVs {
     @builtin(position) pos: vec4<f32>,
     @location(0) albedo_fog: vec4<f32>,    // rgb, fog
-    @location(1) shade_windows: vec4<f32>, // light on this face; 1 on a facade with windows
-    @location(2) storeys: vec2<f32>,       // along the facade / up, in window units
+    @location(1) shade_windows: vec4<f32>, // light on this face without the sun; 1 on a facade with windows
+    @location(2) storeys_sun: vec4<f32>,   // along the facade / up in window units; the sun's light; height above the shade
     @location(3) @interpolate(flat) seg_class: u32,
 };
 
@@ -168,15 +199,19 @@ fn vs_box(
     @location(2) centre: vec4<f32>,  // xyz, w = yaw
     @location(3) half: vec4<f32>,    // xyz, w = seg_class
     @location(4) color: vec4<f32>,   // rgb, a = material
-    @location(5) light: vec4<f32>,   // x = the sun's visibility at the box
 ) -> BoxVs {
     let c = cos(centre.w);
     let s = sin(centre.w);
     let l = corner * half.xyz;
-    let w = vec3<f32>(centre.x + c * l.x - s * l.y, centre.y + s * l.x + c * l.y, centre.z + l.z);
+    let w = box_corner(corner, centre, half.xyz);
     let n = vec3<f32>(c * normal.x - s * normal.y, s * normal.x + c * normal.y, normal.z);
     let material = color.a;
-    var shade = g.ambient.rgb + g.sun_color.rgb * (g.sun_dir.w * 1.1 * light.x * max(dot(n, g.sun_dir.xyz), 0.0));
+    var shade = g.ambient.rgb;
+    let sun = g.sun_dir.w * 1.1 * max(dot(n, g.sun_dir.xyz), 0.0);
+    // Sampled a metre out from the face, clear of the box's own shade.
+    // Along a vertical edge this is linear in height, so interpolated it
+    // puts the shadow line at the right height on the face.
+    let margin = above_shade(w.xy + n.xy, w.z);
     if (material > 1.5) {
         shade += vec3<f32>(0.9); // a lit lamp glows
     }
@@ -187,7 +222,7 @@ fn vs_box(
     o.pos = g.view_proj * vec4<f32>(w, 1.0);
     o.albedo_fog = vec4<f32>(color.rgb, fog_at(w));
     o.shade_windows = vec4<f32>(shade, select(0.0, 1.0, facade));
-    o.storeys = vec2<f32>(along / 2.6, (l.z + half.z) / 3.1);
+    o.storeys_sun = vec4<f32>(along / 2.6, (l.z + half.z) / 3.1, sun, margin);
     o.seg_class = u32(half.w);
     return o;
 }
@@ -195,14 +230,19 @@ fn vs_box(
 @fragment
 fn fs_box(v: BoxVs) -> Out {
     var albedo = v.albedo_fog.rgb;
+    let storeys = v.storeys_sun.xy;
     if (v.shade_windows.w > 0.5) {
-        let f = fract(v.storeys);
-        if (f.x > 0.25 && f.x < 0.8 && f.y > 0.35 && f.y < 0.8 && v.storeys.y > 0.33) {
-            albedo = vec3<f32>(0.22, 0.28, 0.36) + 0.1 * hash2(floor(v.storeys));
+        let f = fract(storeys);
+        if (f.x > 0.25 && f.x < 0.8 && f.y > 0.35 && f.y < 0.8 && storeys.y > 0.33) {
+            albedo = vec3<f32>(0.22, 0.28, 0.36) + 0.1 * hash2(floor(storeys));
         }
     }
+    // Lit above the shade line (a quarter-metre of slack for the map's
+    // steps), in shadow below it.
+    let sunlit = clamp((v.storeys_sun.w + 0.35) / 0.2, 0.0, 1.0);
+    let shade = v.shade_windows.rgb + g.sun_color.rgb * (v.storeys_sun.z * sunlit);
     var o: Out;
-    o.color = vec4<f32>(finish(albedo * v.shade_windows.rgb, v.albedo_fog.w, v.pos.xy), 1.0);
+    o.color = vec4<f32>(finish(albedo * shade, v.albedo_fog.w, v.pos.xy), 1.0);
     o.seg_class = v.seg_class;
     return o;
 }
@@ -222,12 +262,8 @@ fn vs_shadow(
     @location(2) centre: vec4<f32>,
     @location(3) half: vec4<f32>,
     @location(4) color: vec4<f32>,
-    @location(5) light: vec4<f32>,
 ) -> ShadowVs {
-    let c = cos(centre.w);
-    let s = sin(centre.w);
-    let l = corner * half.xyz;
-    let w = vec3<f32>(centre.x + c * l.x - s * l.y, centre.y + s * l.x + c * l.y, centre.z + l.z);
+    let w = box_corner(corner, centre, half.xyz);
     // Along the sun down to 2 cm above the ground (in front of it in depth).
     let p = vec3<f32>(w.xy - g.sun_dir.xy * (w.z / g.sun_dir.z), 0.02);
     var o: ShadowVs;
@@ -242,7 +278,7 @@ fn fs_shadow(v: ShadowVs) -> Out {
     // factor is 1 there). No discard: so the stencil test can run before
     // the shader, which then runs once per pixel however many faces and
     // casters overlap there.
-    let sunlit = f32(ground_texel(v.world.xy).a >> 3u) / 31.0;
+    let sunlit = sunlit_of(ground_texel(v.world.xy));
     // The blend multiplies what is there by this: shadowed over lit ground
     // light, faded by the fog like the ground under it.
     let lit = g.ambient.rgb + g.ground_sun.rgb;

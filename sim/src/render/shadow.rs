@@ -5,6 +5,11 @@
 //! of their buildings. Baking costs a few hundred milliseconds per town and
 //! sun and nothing per frame, which a software rasteriser could not afford
 //! as a shadow-map pass.
+//!
+//! Two maps come out of it: the ground's own visibility at the ground
+//! map's 12.5 cm (crisp shadows on the road), and a coarse map of how high
+//! the shade reaches above each half-metre cell, which the box shader reads
+//! per vertex so facades and cars are shaded up to the right height.
 
 use glam::{DVec2, DVec3};
 
@@ -24,9 +29,133 @@ const LOWEST_CASTER_M: f64 = 0.5;
 /// The sun's visibility per ground texel, 0 (shadow) ..= [`LIT`], behind
 /// `casters` for a sun in direction `sun` (towards the sun, unit).
 pub fn sunlit(map: &GroundMap, casters: &[BoxInstance], sun: DVec3) -> Vec<u8> {
-    let mut out = vec![LIT; map.width as usize * map.height as usize];
+    let grid = Grid::of(map);
+    let mut out = vec![LIT; grid.width * grid.height];
+    for_each_shaded(&grid, casters, sun, |i, _| out[i] = 0);
+    out
+}
+
+/// Metres per cell of [`ShadeHeights`].
+pub const SHADE_CELL_M: f64 = 0.5;
+/// Metres per unit of a [`ShadeHeights`] value.
+pub const SHADE_UNIT_M: f64 = 0.25;
+
+/// How high the fixed boxes' shade reaches above each cell: a point above
+/// the cell sees the sun when it is higher than this.
+pub struct ShadeHeights {
+    /// World position of the map's west edge (x) and north edge (y).
+    pub west: f64,
+    /// See `west`.
+    pub north: f64,
+    /// Cells per row.
+    pub width: usize,
+    /// Rows.
+    pub height: usize,
+    /// Shade height per cell in [`SHADE_UNIT_M`], rows from the north.
+    pub units: Vec<u8>,
+}
+
+impl ShadeHeights {
+    /// The shade height above world point `p`, m (0 off the map).
+    pub fn at(&self, p: DVec2) -> f64 {
+        let x = ((p.x - self.west) / SHADE_CELL_M).floor();
+        let y = ((self.north - p.y) / SHADE_CELL_M).floor();
+        if x < 0.0 || y < 0.0 || x >= self.width as f64 || y >= self.height as f64 {
+            return 0.0;
+        }
+        self.units[y as usize * self.width + x as usize] as f64 * SHADE_UNIT_M
+    }
+}
+
+/// The shade heights over `map`'s area behind `casters` for `sun`: the
+/// top of each caster, lowered by the sun's rise over the distance from
+/// the cell to where the ray towards the sun enters the caster.
+pub fn shade_heights(map: &GroundMap, casters: &[BoxInstance], sun: DVec3) -> ShadeHeights {
+    let grid = Grid {
+        west: map.lo.x,
+        north: map.hi.y,
+        cell: SHADE_CELL_M,
+        width: ((map.hi.x - map.lo.x) / SHADE_CELL_M).ceil() as usize,
+        height: ((map.hi.y - map.lo.y) / SHADE_CELL_M).ceil() as usize,
+    };
+    let mut units = vec![0u8; grid.width * grid.height];
+    let flat = DVec2::new(sun.x, sun.y);
+    let rise = sun.z / flat.length().max(1e-9);
+    let toward = flat.normalize_or_zero();
+    for_each_shaded(&grid, casters, sun, |i, (b, p)| {
+        let Some(d) = entry_distance(b, p, toward) else {
+            return;
+        };
+        let top = b.centre[2] as f64 + b.half[2] as f64;
+        let h = ((top - d * rise) / SHADE_UNIT_M).round().clamp(0.0, 255.0) as u8;
+        units[i] = units[i].max(h);
+    });
+    ShadeHeights {
+        west: grid.west,
+        north: grid.north,
+        width: grid.width,
+        height: grid.height,
+        units,
+    }
+}
+
+/// Where a ray from `p` along `dir` (horizontal, unit) enters the box's
+/// footprint: the distance, 0 inside it, `None` if it misses.
+fn entry_distance(b: &BoxInstance, p: DVec2, dir: DVec2) -> Option<f64> {
+    let (s, c) = (b.centre[3] as f64).sin_cos();
+    let r = p - DVec2::new(b.centre[0] as f64, b.centre[1] as f64);
+    // Into the box's frame.
+    let (lp, ld) = (
+        DVec2::new(c * r.x + s * r.y, -s * r.x + c * r.y),
+        DVec2::new(c * dir.x + s * dir.y, -s * dir.x + c * dir.y),
+    );
+    let half = DVec2::new(b.half[0] as f64, b.half[1] as f64);
+    let (mut t0, mut t1) = (0.0f64, f64::INFINITY);
+    for (o, d, h) in [(lp.x, ld.x, half.x), (lp.y, ld.y, half.y)] {
+        if d.abs() < 1e-12 {
+            if o.abs() > h {
+                return None;
+            }
+            continue;
+        }
+        let (ta, tb) = ((-h - o) / d, (h - o) / d);
+        t0 = t0.max(ta.min(tb));
+        t1 = t1.min(ta.max(tb));
+    }
+    (t0 <= t1).then_some(t0)
+}
+
+/// A regular grid over the ground, rows from the north.
+struct Grid {
+    west: f64,
+    north: f64,
+    cell: f64,
+    width: usize,
+    height: usize,
+}
+
+impl Grid {
+    fn of(map: &GroundMap) -> Self {
+        Self {
+            west: map.lo.x,
+            north: map.hi.y,
+            cell: TEXEL_M,
+            width: map.width as usize,
+            height: map.height as usize,
+        }
+    }
+}
+
+/// Calls `f(cell index, (caster, cell centre))` for every cell whose
+/// centre lies in a caster's shadow on the ground.
+fn for_each_shaded(
+    grid: &Grid,
+    casters: &[BoxInstance],
+    sun: DVec3,
+    mut f: impl FnMut(usize, (&BoxInstance, DVec2)),
+) {
     if sun.z < LOWEST_SUN {
-        return out;
+        return;
     }
     let drift = DVec2::new(sun.x, sun.y) / sun.z;
     let mut outline = Vec::with_capacity(16);
@@ -52,9 +181,8 @@ pub fn sunlit(map: &GroundMap, casters: &[BoxInstance], sun: DVec3) -> Vec<u8> {
             );
             outline.push(DVec2::new(w.x, w.y) - drift * w.z);
         }
-        fill_convex(map, &hull(&mut outline), &mut out);
+        fill_convex(grid, &hull(&mut outline), |i, p| f(i, (b, p)));
     }
-    out
 }
 
 /// The convex hull of `points`, counter-clockwise (Andrew's monotone chain).
@@ -80,8 +208,9 @@ fn hull(points: &mut [DVec2]) -> Vec<DVec2> {
     h
 }
 
-/// Sets to 0 every texel whose centre lies inside the convex polygon `poly`.
-fn fill_convex(map: &GroundMap, poly: &[DVec2], out: &mut [u8]) {
+/// Calls `f(index, centre)` for every grid cell whose centre lies inside
+/// the convex polygon `poly`.
+fn fill_convex(grid: &Grid, poly: &[DVec2], mut f: impl FnMut(usize, DVec2)) {
     if poly.len() < 3 {
         return;
     }
@@ -90,12 +219,11 @@ fn fill_convex(map: &GroundMap, poly: &[DVec2], out: &mut [u8]) {
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
             (a.min(p.y), b.max(p.y))
         });
-    // Texel rows run from the top (hi.y) down.
-    let row = |y: f64| (map.hi.y - y) / TEXEL_M - 0.5;
+    let row = |y: f64| (grid.north - y) / grid.cell - 0.5;
     let r0 = row(yhi).ceil().max(0.0) as i64;
-    let r1 = row(ylo).floor().min(map.height as f64 - 1.0) as i64;
+    let r1 = row(ylo).floor().min(grid.height as f64 - 1.0) as i64;
     for r in r0..=r1 {
-        let y = map.hi.y - (r as f64 + 0.5) * TEXEL_M;
+        let y = grid.north - (r as f64 + 0.5) * grid.cell;
         let (mut xlo, mut xhi) = (f64::INFINITY, f64::NEG_INFINITY);
         for (i, a) in poly.iter().enumerate() {
             let b = poly[(i + 1) % poly.len()];
@@ -108,14 +236,14 @@ fn fill_convex(map: &GroundMap, poly: &[DVec2], out: &mut [u8]) {
         if xlo > xhi {
             continue;
         }
-        let col = |x: f64| (x - map.lo.x) / TEXEL_M - 0.5;
+        let col = |x: f64| (x - grid.west) / grid.cell - 0.5;
         let c0 = col(xlo).ceil().max(0.0) as i64;
-        let c1 = col(xhi).floor().min(map.width as f64 - 1.0) as i64;
-        if c0 > c1 {
-            continue;
+        let c1 = col(xhi).floor().min(grid.width as f64 - 1.0) as i64;
+        let base = r as usize * grid.width;
+        for c in c0..=c1 {
+            let x = grid.west + (c as f64 + 0.5) * grid.cell;
+            f(base + c as usize, DVec2::new(x, y));
         }
-        let base = r as usize * map.width as usize;
-        out[base + c0 as usize..=base + c1 as usize].fill(0);
     }
 }
 
@@ -168,6 +296,33 @@ mod tests {
         }
         let night = sunlit(&map, &[post], DVec3::new(-1.0, 0.0, 0.0));
         assert!(night.iter().all(|&v| v == LIT), "no sun, no shadows");
+    }
+
+    #[test]
+    fn shade_reaches_the_caster_top_less_the_suns_rise() {
+        let map = flat_map();
+        // A 10 m block 2 m wide at x 9..11; the sun in the west at 45°.
+        let block = standing(
+            DVec2::new(10.0, 25.0),
+            0.0,
+            0.0,
+            (2.0, 8.0, 10.0),
+            class::OTHER,
+            [0.0; 3],
+            PLAIN,
+        );
+        let e = 45f64.to_radians();
+        let sun = DVec3::new(-e.cos(), 0.0, e.sin());
+        let h = shade_heights(&map, &[block], sun);
+        // 4 m east of the block's east face the ray to the sun climbs 4 m
+        // before it meets the block: shade up to 6 m.
+        let at = |x: f64| h.at(DVec2::new(x, 25.0));
+        assert!((at(15.1) - 6.0).abs() <= 0.5, "{}", at(15.1));
+        assert!((at(12.1) - 9.0).abs() <= 0.5, "{}", at(12.1));
+        assert!(at(10.0) >= 9.5, "on top of the block: its own height");
+        assert_eq!(at(8.0), 0.0, "the sunny side");
+        assert_eq!(at(22.0), 0.0, "beyond the shadow");
+        assert_eq!(h.at(DVec2::new(15.0, 35.0)), 0.0, "beside it");
     }
 
     #[test]
