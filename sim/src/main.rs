@@ -138,6 +138,9 @@ enum Cmd {
         /// Weather preset (CARLA id).
         #[arg(long, default_value_t = 1)]
         weather: u8,
+        /// Spawn point of the first world's ego (world k uses the next k-th).
+        #[arg(long, default_value_t = 10)]
+        spawn: usize,
     },
     /// List the weather presets (weathers/*.ron) with their parameters.
     Weathers,
@@ -219,6 +222,7 @@ fn bench_render(
     frames: u64,
     workers: usize,
     weather: &Weather,
+    spawn: usize,
 ) -> Result<String> {
     use sim::render::{Looks, RenderStats};
     let start = std::sync::Barrier::new(workers);
@@ -228,7 +232,7 @@ fn bench_render(
             .map(|k| {
                 let start = &start;
                 sc.spawn(move || -> Result<WorkerResult> {
-                    let (t, mut world) = traffic.world(1 + k as u64, Some(10 + k))?;
+                    let (t, mut world) = traffic.world(1 + k as u64, Some(spawn + k))?;
                     let looks = Looks::of(&world);
                     let t0 = std::time::Instant::now();
                     let mut recorded = Vec::with_capacity(frames as usize);
@@ -799,9 +803,16 @@ fn main() -> Result<()> {
             frames,
             workers,
             weather,
+            spawn,
         } => {
             let weather = Weather::load_id(&assets::data_root().join("weathers"), weather)?;
-            text.push_str(&bench_render(&traffic, frames, workers.max(1), &weather)?);
+            text.push_str(&bench_render(
+                &traffic,
+                frames,
+                workers.max(1),
+                &weather,
+                spawn,
+            )?);
         }
         Cmd::Collect {
             split,

@@ -124,6 +124,7 @@ struct Globals {
     ambient: [f32; 4],
     ground_sun: [f32; 4],
     shade: [f32; 4],
+    shadow_ratio: [f32; 4],
 }
 
 /// Boxes farther than this from the camera are not drawn, m.
@@ -648,6 +649,9 @@ impl Renderer {
         let ambient = weather.ambient as f32;
         let sun_color = c(weather.sun_color, 1.0);
         let on_ground = weather.sun_intensity as f32 * 1.1 * (sun[2] as f32).max(0.0);
+        // Sky light (bluish under a clear sky) and the sun's on flat ground.
+        let sky = [0, 1, 2].map(|i| ambient * (0.6 * sky_light[i] + 0.4));
+        let direct = [0, 1, 2].map(|i| sun_color[i] * on_ground);
         let map = &scene.map;
         let globals = Globals {
             view_proj: view_proj.to_cols_array_2d(),
@@ -680,18 +684,13 @@ impl Renderer {
                 map.height as f32,
                 weather.cloudiness as f32,
             ],
-            // Sky light, bluish under a clear sky.
-            ambient: [
-                ambient * (0.6 * sky_light[0] + 0.4),
-                ambient * (0.6 * sky_light[1] + 0.4),
-                ambient * (0.6 * sky_light[2] + 0.4),
-                0.0,
-            ],
-            ground_sun: [
-                sun_color[0] * on_ground,
-                sun_color[1] * on_ground,
-                sun_color[2] * on_ground,
-                0.0,
+            ambient: [sky[0], sky[1], sky[2], 0.0],
+            ground_sun: [direct[0], direct[1], direct[2], 0.0],
+            shadow_ratio: [
+                sky[0] / (sky[0] + direct[0]).max(1e-3),
+                sky[1] / (sky[1] + direct[1]).max(1e-3),
+                sky[2] / (sky[2] + direct[2]).max(1e-3),
+                1.0,
             ],
             shade: [
                 sun_ground.shade.0 as f32,

@@ -20,6 +20,7 @@ struct Globals {
     ambient: vec4<f32>,      // rgb: light where the sun does not reach
     ground_sun: vec4<f32>,   // rgb: the sun's light on flat ground
     shade: vec4<f32>,        // shade-height map: west, north edges; width, height in cells
+    shadow_ratio: vec4<f32>, // rgb: ambient / (ambient + ground_sun), what a shadow leaves
 };
 
 @group(0) @binding(0) var<uniform> g: Globals;
@@ -252,7 +253,7 @@ fn fs_box(v: BoxVs) -> Out {
 
 struct ShadowVs {
     @builtin(position) pos: vec4<f32>,
-    @location(0) world: vec3<f32>,
+    @location(0) ground_fog: vec3<f32>,  // ground xy, fog
 };
 
 @vertex
@@ -268,7 +269,16 @@ fn vs_shadow(
     let p = vec3<f32>(w.xy - g.sun_dir.xy * (w.z / g.sun_dir.z), 0.02);
     var o: ShadowVs;
     o.pos = g.view_proj * vec4<f32>(p, 1.0);
-    o.world = p;
+    o.ground_fog = vec3<f32>(p.xy, fog_at(p));
+    // The faces turned to the sun cover the shadow exactly once; the others
+    // would cover it again, so they are moved behind the near plane and
+    // never rasterised.
+    let c = cos(centre.w);
+    let s = sin(centre.w);
+    let n = vec3<f32>(c * normal.x - s * normal.y, s * normal.x + c * normal.y, normal.z);
+    if (dot(n, g.sun_dir.xyz) <= 0.0) {
+        o.pos = vec4<f32>(0.0, 0.0, -1.0, 1.0);
+    }
     return o;
 }
 
@@ -278,13 +288,12 @@ fn fs_shadow(v: ShadowVs) -> Out {
     // factor is 1 there). No discard: so the stencil test can run before
     // the shader, which then runs once per pixel however many faces and
     // casters overlap there.
-    let sunlit = sunlit_of(ground_texel(v.world.xy));
+    let sunlit = sunlit_of(ground_texel(v.ground_fog.xy));
     // The blend multiplies what is there by this: shadowed over lit ground
-    // light, faded by the fog like the ground under it.
-    let lit = g.ambient.rgb + g.ground_sun.rgb;
-    let dark = mix(vec3<f32>(1.0), g.ambient.rgb / max(lit, vec3<f32>(1e-3)), sunlit);
+    // light (g.shadow_ratio), faded by the fog like the ground under it.
+    let dark = mix(vec3<f32>(1.0), g.shadow_ratio.rgb, sunlit);
     var o: Out;
-    o.color = vec4<f32>(mix(dark, vec3<f32>(1.0), fog_at(v.world)), 1.0);
+    o.color = vec4<f32>(mix(dark, vec3<f32>(1.0), v.ground_fog.z), 1.0);
     o.seg_class = 0u;
     return o;
 }
