@@ -266,23 +266,26 @@ mod tests {
         }
     }
 
+    /// A box standing at (10, 25) with this footprint and height.
+    fn block_at_10_25(size: (f64, f64, f64)) -> BoxInstance {
+        let at = DVec2::new(10.0, 25.0);
+        standing(at, 0.0, 0.0, size, class::OTHER, [0.0; 3], PLAIN)
+    }
+
+    /// The sun in the west at `elev` degrees.
+    fn western_sun(elev: f64) -> DVec3 {
+        let e = elev.to_radians();
+        DVec3::new(-e.cos(), 0.0, e.sin())
+    }
+
     #[test]
     fn a_post_casts_a_shadow_as_long_as_the_sun_is_low() {
         let map = flat_map();
-        // A 10 m post at (10, 25); the sun in the west at 45°, then at 11.3°.
-        let post = standing(
-            DVec2::new(10.0, 25.0),
-            0.0,
-            0.0,
-            (0.5, 0.5, 10.0),
-            class::OTHER,
-            [0.0; 3],
-            PLAIN,
-        );
+        // A 10 m post; the sun at 45°, then at 11.3°.
+        let post = block_at_10_25((0.5, 0.5, 10.0));
         for elev in [45f64, 11.31] {
-            let e = elev.to_radians();
-            let len = 10.0 / e.tan();
-            let sun = DVec3::new(-e.cos(), 0.0, e.sin());
+            let len = 10.0 / elev.to_radians().tan();
+            let sun = western_sun(elev);
             let lit = sunlit(&map, &[post], sun);
             let at = |x: f64| lit[map.texel_at(DVec2::new(x, 25.0)).unwrap()];
             assert_eq!(at(10.0), 0, "under the post");
@@ -302,17 +305,8 @@ mod tests {
     fn shade_reaches_the_caster_top_less_the_suns_rise() {
         let map = flat_map();
         // A 10 m block 2 m wide at x 9..11; the sun in the west at 45°.
-        let block = standing(
-            DVec2::new(10.0, 25.0),
-            0.0,
-            0.0,
-            (2.0, 8.0, 10.0),
-            class::OTHER,
-            [0.0; 3],
-            PLAIN,
-        );
-        let e = 45f64.to_radians();
-        let sun = DVec3::new(-e.cos(), 0.0, e.sin());
+        let block = block_at_10_25((2.0, 8.0, 10.0));
+        let sun = western_sun(45.0);
         let h = shade_heights(&map, &[block], sun);
         // 4 m east of the block's east face the ray to the sun climbs 4 m
         // before it meets the block: shade up to 6 m.
