@@ -257,13 +257,7 @@ fn bench_render(
                         renderer.render_frame(&scene, &t, m, &looks, weather)?;
                     }
                     let wall = t0.elapsed();
-                    let mut s = renderer.stats();
-                    s.frames -= before.frames;
-                    s.boxes -= before.boxes;
-                    s.casters -= before.casters;
-                    s.prepare_s -= before.prepare_s;
-                    s.execute_s -= before.execute_s;
-                    s.readback_s -= before.readback_s;
+                    let s = renderer.stats().since(&before);
                     Ok((renderer.adapter().to_string(), wall, step_s, s))
                 })
             })

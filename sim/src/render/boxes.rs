@@ -4,7 +4,7 @@
 //! per town; vehicles, pedestrians and lit lamps every frame.
 
 use bytemuck::{Pod, Zeroable};
-use glam::DVec2;
+use glam::{DVec2, DVec3};
 
 use super::Looks;
 use crate::geom::dir_of;
@@ -44,6 +44,53 @@ pub struct BoxInstance {
     pub half: [f32; 4],
     /// Colour (linear 0..1) and material.
     pub color: [f32; 4],
+}
+
+impl BoxInstance {
+    /// The box's centre, m.
+    pub fn centre(&self) -> DVec3 {
+        DVec3::new(
+            self.centre[0] as f64,
+            self.centre[1] as f64,
+            self.centre[2] as f64,
+        )
+    }
+
+    /// Half extents along its own axes, m.
+    pub fn half(&self) -> DVec3 {
+        DVec3::new(
+            self.half[0] as f64,
+            self.half[1] as f64,
+            self.half[2] as f64,
+        )
+    }
+
+    /// A point given in the box's frame (origin at its centre, x along its
+    /// yaw), in the world: the shader's `box_corner` on the CPU.
+    pub fn to_world(&self, local: DVec3) -> DVec3 {
+        let (s, c) = (self.centre[3] as f64).sin_cos();
+        self.centre()
+            + DVec3::new(
+                c * local.x - s * local.y,
+                s * local.x + c * local.y,
+                local.z,
+            )
+    }
+
+    /// A horizontal world vector in the box's frame.
+    pub fn to_local(&self, v: DVec2) -> DVec2 {
+        let (s, c) = (self.centre[3] as f64).sin_cos();
+        DVec2::new(c * v.x + s * v.y, -s * v.x + c * v.y)
+    }
+
+    /// Its eight corners in the world.
+    pub fn corners(&self) -> [DVec3; 8] {
+        let h = self.half();
+        std::array::from_fn(|k| {
+            let sign = |bit: usize| if k & bit == 0 { -1.0 } else { 1.0 };
+            self.to_world(DVec3::new(sign(1) * h.x, sign(2) * h.y, sign(4) * h.z))
+        })
+    }
 }
 
 fn rgb(c: Rgb) -> [f32; 3] {

@@ -48,10 +48,7 @@ impl Frustum {
 
 /// A box's bounding sphere: centre and radius.
 pub fn bounding_sphere(b: &BoxInstance) -> (DVec3, f64) {
-    (
-        DVec3::new(b.centre[0] as f64, b.centre[1] as f64, b.centre[2] as f64),
-        DVec3::new(b.half[0] as f64, b.half[1] as f64, b.half[2] as f64).length(),
-    )
+    (b.centre(), b.half().length())
 }
 
 #[cfg(test)]

@@ -108,6 +108,20 @@ pub struct RenderStats {
     pub readback_s: f64,
 }
 
+impl RenderStats {
+    /// What was added since `earlier` (a snapshot of the same renderer).
+    pub fn since(&self, earlier: &RenderStats) -> RenderStats {
+        RenderStats {
+            frames: self.frames - earlier.frames,
+            boxes: self.boxes - earlier.boxes,
+            casters: self.casters - earlier.casters,
+            prepare_s: self.prepare_s - earlier.prepare_s,
+            execute_s: self.execute_s - earlier.execute_s,
+            readback_s: self.readback_s - earlier.readback_s,
+        }
+    }
+}
+
 #[repr(C)]
 #[derive(Clone, Copy, Pod, Zeroable)]
 struct Globals {
@@ -528,17 +542,10 @@ impl Renderer {
         if let Some(s) = suns.iter().find(|s| s.key == key) {
             return s.clone();
         }
-        let map = &scene.map;
-        let lit = shadow::sunlit(
-            map,
-            &scene.statics[..scene.casters],
-            DVec3::from(weather.sun_direction()),
-        );
-        let shade = shadow::shade_heights(
-            map,
-            &scene.statics[..scene.casters],
-            DVec3::from(weather.sun_direction()),
-        );
+        let (map, casters) = (&scene.map, &scene.statics[..scene.casters]);
+        let sun = DVec3::from(weather.sun_direction());
+        let lit = shadow::sunlit(map, casters, sun);
+        let shade = shadow::shade_heights(map, casters, sun);
         let texture = |label, (width, height): (usize, usize), format, data: &[u8]| {
             self.device
                 .create_texture_with_data(
@@ -728,25 +735,10 @@ impl Renderer {
         if sun[2] > 0.05 && globals.ground_sun.iter().any(|&v| v > 0.02) {
             self.dynamic.clear();
             boxes::shadow_casters(m, &looks.heights, &mut self.dynamic);
-            let drift = DVec2::new(sun[0], sun[1]) / sun[2];
+            let sun = DVec3::from(sun);
             let casts = |b: &BoxInstance| {
-                let base = DVec2::new(b.centre[0] as f64, b.centre[1] as f64);
-                if base.distance(DVec2::new(eye.x, eye.y)) >= SHADOW_DISTANCE {
-                    return false;
-                }
-                // A shadow that falls wholly into a building's is not
-                // drawn (at sunset, many): sampled every 0.5 m along the
-                // lines its centre and its four corners cast.
-                let tip = drift * (2.0 * b.half[2] as f64);
-                let steps = (tip.length() / 0.5).ceil().max(1.0) as usize;
-                let (sy, cy) = (b.centre[3] as f64).sin_cos();
-                let (hx, hy) = (b.half[0] as f64, b.half[1] as f64);
-                [(0.0, 0.0), (hx, hy), (hx, -hy), (-hx, hy), (-hx, -hy)]
-                    .into_iter()
-                    .map(|(x, y)| base + DVec2::new(cy * x - sy * y, sy * x + cy * y))
-                    .any(|from| {
-                        (0..=steps).any(|k| sun_at(from - tip * (k as f64 / steps as f64)) > 0.0)
-                    })
+                b.centre().truncate().distance(eye.truncate()) < SHADOW_DISTANCE
+                    && shadow::reaches_sun(b, sun, sun_at)
             };
             let room = MAX_BOXES - drawn;
             self.scratch

@@ -102,14 +102,8 @@ pub fn shade_heights(map: &GroundMap, casters: &[BoxInstance], sun: DVec3) -> Sh
 /// Where a ray from `p` along `dir` (horizontal, unit) enters the box's
 /// footprint: the distance, 0 inside it, `None` if it misses.
 fn entry_distance(b: &BoxInstance, p: DVec2, dir: DVec2) -> Option<f64> {
-    let (s, c) = (b.centre[3] as f64).sin_cos();
-    let r = p - DVec2::new(b.centre[0] as f64, b.centre[1] as f64);
-    // Into the box's frame.
-    let (lp, ld) = (
-        DVec2::new(c * r.x + s * r.y, -s * r.x + c * r.y),
-        DVec2::new(c * dir.x + s * dir.y, -s * dir.x + c * dir.y),
-    );
-    let half = DVec2::new(b.half[0] as f64, b.half[1] as f64);
+    let (lp, ld) = (b.to_local(p - b.centre().truncate()), b.to_local(dir));
+    let half = b.half().truncate();
     let (mut t0, mut t1) = (0.0f64, f64::INFINITY);
     for (o, d, h) in [(lp.x, ld.x, half.x), (lp.y, ld.y, half.y)] {
         if d.abs() < 1e-12 {
@@ -164,25 +158,33 @@ fn for_each_shaded(
             continue;
         }
         outline.clear();
-        let (s, c) = (b.centre[3] as f64).sin_cos();
-        for corner in 0..8 {
-            let sx = if corner & 1 == 0 { -1.0 } else { 1.0 };
-            let sy = if corner & 2 == 0 { -1.0 } else { 1.0 };
-            let sz = if corner & 4 == 0 { -1.0 } else { 1.0 };
-            let l = DVec3::new(
-                sx * b.half[0] as f64,
-                sy * b.half[1] as f64,
-                sz * b.half[2] as f64,
-            );
-            let w = DVec3::new(
-                b.centre[0] as f64 + c * l.x - s * l.y,
-                b.centre[1] as f64 + s * l.x + c * l.y,
-                (b.centre[2] as f64 + l.z).max(0.0),
-            );
-            outline.push(DVec2::new(w.x, w.y) - drift * w.z);
-        }
+        outline.extend(
+            b.corners()
+                .map(|w| DVec2::new(w.x, w.y) - drift * w.z.max(0.0)),
+        );
         fill_convex(grid, &hull(&mut outline), |i, p| f(i, (b, p)));
     }
+}
+
+/// Whether the shadow `b` casts on the ground (from its base to where its
+/// top's falls) reaches anywhere the sun still does, by `sunlit` (0 in a
+/// fixed box's shade): sampled every 0.5 m along the lines its centre and
+/// its four bottom corners cast. A moving caster whose shadow falls wholly
+/// into a building's (at sunset, many) need not be drawn.
+pub fn reaches_sun(b: &BoxInstance, sun: DVec3, sunlit: impl Fn(DVec2) -> f32) -> bool {
+    let h = b.half();
+    let tip = DVec2::new(sun.x, sun.y) / sun.z * (2.0 * h.z);
+    let steps = (tip.length() / 0.5).ceil().max(1.0) as usize;
+    [
+        (0.0, 0.0),
+        (h.x, h.y),
+        (h.x, -h.y),
+        (-h.x, h.y),
+        (-h.x, -h.y),
+    ]
+    .into_iter()
+    .map(|(x, y)| b.to_world(DVec3::new(x, y, 0.0)).truncate())
+    .any(|from| (0..=steps).any(|k| sunlit(from - tip * (k as f64 / steps as f64)) > 0.0))
 }
 
 /// The convex hull of `points`, counter-clockwise (Andrew's monotone chain).
