@@ -130,11 +130,11 @@ enum Cmd {
         #[command(flatten)]
         traffic: TrafficArgs,
         /// Frames to time (per world).
-        #[arg(long, default_value_t = 300)]
+        #[arg(long, default_value_t = 300, value_parser = clap::value_parser!(u64).range(1..))]
         frames: u64,
         /// Worlds rendering at once, each with its own renderer (threads).
-        #[arg(long, default_value_t = 1)]
-        workers: usize,
+        #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..))]
+        workers: u64,
         /// Weather preset (CARLA id).
         #[arg(long, default_value_t = 1)]
         weather: u8,
@@ -803,7 +803,7 @@ fn main() -> Result<()> {
             text.push_str(&bench_render(
                 &traffic,
                 frames,
-                workers.max(1),
+                workers as usize,
                 &weather,
                 spawn,
             )?);
