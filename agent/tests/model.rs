@@ -79,7 +79,9 @@ fn linear_layers_start_with_bias_one_tenth() {
     let bias = &vars["head.joint.bias"];
     assert!(bias.allclose(&bias.full_like(0.1), 0.0, 0.0, false));
     let w = &vars["head.joint.weight"];
-    let bound = (6.0f64 / (768.0 + 512.0)).sqrt();
+    // The weights are f32, drawn up to the bound as libtorch stores it: the
+    // f64 bound rounded to f32 (here a little above it), which a draw can hit.
+    let bound = (6.0f64 / (768.0 + 512.0)).sqrt() as f32 as f64;
     assert!(w.abs().max().double_value(&[]) <= bound);
 }
 
