@@ -108,16 +108,23 @@ def main():
     ap.add_argument("--batch", type=int)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--iters", type=int, default=5)
+    ap.add_argument("--autocast", action="store_true", help="bf16 CPU autocast for the training step")
+    ap.add_argument("--channels-last", action="store_true", help="channels-last weights and RGB input")
     a = ap.parse_args()
     torch.set_num_threads(a.threads)
     blocks, width, batch = ([2, 2, 2, 2], 0.25, 32) if a.profile == "cpu" else ([3, 4, 6, 3], 1.0, 120)
     n = a.batch or batch
-    print(f"PyTorch {torch.__version__}, profile {a.profile}, batch {n}, {torch.get_num_threads()} threads")
+    print(f"PyTorch {torch.__version__}, profile {a.profile}, batch {n}, {torch.get_num_threads()} threads, "
+          f"autocast {a.autocast}, channels-last {a.channels_last}")
     print(f"{'network':<9} {'train step (ms)':>16} {'batch-1 (ms)':>14} {'batch-1 fps':>12}")
     for squeeze in (True, False):
         net = Net(squeeze, blocks, width)
+        if a.channels_last:
+            net = net.to(memory_format=torch.channels_last)
         opt = torch.optim.Adam(net.parameters(), lr=2e-4)
         x = torch.randint(0, 6, (n, 88, 200), dtype=torch.uint8) if squeeze else torch.randint(0, 256, (n, 3, 88, 200), dtype=torch.uint8)
+        if a.channels_last and not squeeze:
+            x = x.contiguous(memory_format=torch.channels_last)
         speed = torch.rand(n) * 10
         ints = torch.rand(n, 3)
         ctrl, br = torch.rand(n, 3), torch.randint(0, 4, (n,))
@@ -125,7 +132,9 @@ def main():
         times = []
         for k in range(a.iters + 2):
             t = time.perf_counter()
-            l = loss(net(x, speed, ints), ctrl, br, speed, emb)
+            with torch.autocast("cpu", dtype=torch.bfloat16, enabled=a.autocast):
+                out = net(x, speed, ints)
+            l = loss(tuple(o.float() for o in out), ctrl, br, speed, emb)
             opt.zero_grad()
             l.backward()
             opt.step()

@@ -9,7 +9,7 @@ use tch::{Device, Kind, Tensor};
 
 use crate::loss::{self, Embeddings, Targets};
 use crate::model::{Arch, Input, Model, ModelConfig};
-use crate::optim::Adam;
+use crate::optim::Optimizer;
 
 pub use crate::train::config::Precision;
 
@@ -87,7 +87,7 @@ pub fn train_step(
     iters: usize,
 ) -> StepTime {
     let m = model(config, device, precision);
-    let mut adam = Adam::new(&m.vs, 2e-4);
+    let mut opt = Optimizer::new(&m, 2e-4, precision);
     let input = random_input(config.arch, n, device);
     let targets = random_targets(n, device);
     let kind = if precision == Precision::Bf16 {
@@ -108,15 +108,15 @@ pub fn train_step(
     let (mut fwd, mut bwd, mut upd, mut all) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     for k in 0..iters + 2 {
         let t0 = Instant::now();
-        let out = m.net.forward_t(&input, true);
+        let out = opt.network(&m).forward_t(&input, true);
         let l = loss::loss(&out, &targets, emb.as_ref());
         sync();
         let t1 = Instant::now();
-        adam.zero_grad();
+        opt.zero_grad();
         l.total.backward();
         sync();
         let t2 = Instant::now();
-        adam.step();
+        opt.step();
         sync();
         let t3 = Instant::now();
         if k >= 2 {
@@ -135,10 +135,29 @@ pub fn train_step(
     }
 }
 
-/// Milliseconds of one batch-1 forward in eval mode without gradients.
-pub fn inference(config: ModelConfig, device: Device, precision: Precision, iters: usize) -> f64 {
-    let m = model(config, device, precision);
-    let input = random_input(config.arch, 1, device);
+/// Milliseconds of one forward of `batch` frames in eval mode without
+/// gradients, RGB fed channels last as the camera writes it (what driving
+/// does). Mixed precision drives in fp32, so it times as fp32.
+pub fn inference(
+    config: ModelConfig,
+    device: Device,
+    precision: Precision,
+    batch: i64,
+    iters: usize,
+) -> f64 {
+    let precision = if precision == Precision::Mixed {
+        Precision::Fp32
+    } else {
+        precision
+    };
+    let mut m = model(config, device, precision);
+    // The driving form: batch norms folded into the convolutions.
+    let kind = m.net.head_kind();
+    m.net.fold(kind);
+    let mut input = random_input(config.arch, batch, device);
+    input.rgb = input
+        .rgb
+        .map(|t| t.permute([0, 2, 3, 1]).contiguous().permute([0, 3, 1, 2]));
     let mut times = Vec::new();
     tch::no_grad(|| {
         for k in 0..iters + 5 {

@@ -67,6 +67,13 @@ fn err(path: &Path, what: impl Into<String>) -> Error {
     }
 }
 
+/// A tensor of its own on the CPU, laid out plainly: training keeps
+/// variables as (possibly permuted) views into one flat buffer, and a
+/// file should hold each variable, not the buffer behind it.
+fn owned(t: &Tensor) -> Tensor {
+    t.detach().to_device(tch::Device::Cpu).contiguous().copy()
+}
+
 /// Writes `path` atomically: model, optimizer (when given), progress and
 /// the recent training losses (the learning-rate schedule's history).
 pub fn save(
@@ -80,14 +87,10 @@ pub fn save(
         .vs
         .variables()
         .into_iter()
-        .map(|(k, t)| (format!("model.{k}"), t.detach().to_device(tch::Device::Cpu)))
+        .map(|(k, t)| (format!("model.{k}"), owned(&t)))
         .collect();
     if let Some(a) = adam {
-        named.extend(
-            a.state()
-                .into_iter()
-                .map(|(k, t)| (k, t.to_device(tch::Device::Cpu))),
-        );
+        named.extend(a.state().into_iter().map(|(k, t)| (k, owned(&t))));
     }
     let json = serde_json::to_vec(progress).expect("progress serialises");
     named.push((PROGRESS.into(), Tensor::from_slice(&json)));

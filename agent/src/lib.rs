@@ -9,7 +9,9 @@
 //! - [`model`]: ResNet backbones, the squeeze and mimic networks.
 //! - [`loss`]: the original's control, speed and mimic losses.
 //! - [`data`]: the collector's episodes as training batches.
-//! - [`optim`]: Adam whose state is saved in checkpoints.
+//! - [`optim`]: Adam over flat parameter and gradient buffers (its state
+//!   saved in checkpoints), and mixed precision: bfloat16 passes, fp32
+//!   master weights.
 //! - [`checkpoint`]: model + optimizer + progress in one atomic file.
 //! - [`train`]: the training loop, its profiles, metrics and plots.
 //! - [`embed`]: the squeeze network's embeddings, computed once and cached.

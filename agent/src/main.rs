@@ -55,8 +55,17 @@ enum Cmd {
         #[arg(long, default_value_t = 5)]
         iters: usize,
         /// Numeric formats to time.
-        #[arg(long, value_enum, value_delimiter = ',', default_value = "fp32,bf16")]
+        #[arg(
+            long,
+            value_enum,
+            value_delimiter = ',',
+            default_value = "fp32,mixed,bf16"
+        )]
         precision: Vec<Precision>,
+        /// Inference batch sizes to time (the benchmark's lockstep batch
+        /// drives at one of these).
+        #[arg(long, value_delimiter = ',', default_value = "1,32")]
+        infer_batch: Vec<i64>,
     },
 }
 
@@ -149,7 +158,8 @@ fn main() -> Result<()> {
             batch,
             iters,
             precision,
-        } => bench_cmd(profile, batch, iters, &precision, device),
+            infer_batch,
+        } => bench_cmd(profile, batch, iters, &precision, &infer_batch, device),
     }
 }
 
@@ -230,6 +240,7 @@ fn bench_cmd(
     batch: Option<i64>,
     iters: usize,
     precisions: &[Precision],
+    infer_batches: &[i64],
     device: tch::Device,
 ) -> Result<()> {
     let cfg = TrainConfig::profile(profile, NetKind::Squeeze);
@@ -241,26 +252,44 @@ fn bench_cmd(
         tch::get_num_threads()
     );
     println!(
-        "{:<9} {:<6} {:>15} {:>22} {:>13} {:>12}",
-        "network", "format", "train step ms", "(fwd / bwd / adam)", "batch-1 ms", "batch-1 fps"
+        "{:<9} {:<6} {:>15} {:>22}",
+        "network", "format", "train step ms", "(fwd / bwd / adam)"
     );
-    for arch in [Arch::Squeeze, Arch::Mimic] {
-        let mc = agent::model::ModelConfig {
-            arch,
-            backbone: cfg.backbone,
-        };
+    let archs = [Arch::Squeeze, Arch::Mimic];
+    let config = |arch| agent::model::ModelConfig {
+        arch,
+        backbone: cfg.backbone,
+    };
+    for arch in archs {
         for &p in precisions {
-            let t = bench::train_step(mc, n, device, p, iters);
-            let i = bench::inference(mc, device, p, iters * 4);
+            let t = bench::train_step(config(arch), n, device, p, iters);
             println!(
-                "{:<9} {:<6} {:>15.1} {:>22} {:>13.2} {:>12.1}",
+                "{:<9} {:<6} {:>15.1} {:>22}",
                 format!("{arch:?}"),
                 format!("{p:?}"),
                 t.total,
-                format!("{:.0} / {:.0} / {:.0}", t.forward, t.backward, t.update),
-                i,
-                1e3 / i
+                format!("{:.0} / {:.1} / {:.1}", t.forward, t.backward, t.update),
             );
+        }
+    }
+    println!(
+        "\n{:<9} {:<6} {:>6} {:>10} {:>10} {:>9}",
+        "network", "format", "batch", "ms/call", "ms/frame", "frames/s"
+    );
+    for arch in archs {
+        for &p in precisions.iter().filter(|&&p| p != Precision::Mixed) {
+            for &b in infer_batches {
+                let ms = bench::inference(config(arch), device, p, b, iters * 4);
+                println!(
+                    "{:<9} {:<6} {:>6} {:>10.2} {:>10.3} {:>9.0}",
+                    format!("{arch:?}"),
+                    format!("{p:?}"),
+                    b,
+                    ms,
+                    ms / b as f64,
+                    1e3 * b as f64 / ms
+                );
+            }
         }
     }
     Ok(())

@@ -5,7 +5,8 @@
 use std::path::Path;
 
 use sim::Command;
-use sim::driver::{Driver, EpisodeInfo, Observation};
+use sim::driver::{BatchDriver, Driver, EpisodeInfo, Observation};
+use sim::render::CameraImage;
 use sim::world::Control;
 use tch::{Device, Kind, Tensor};
 
@@ -26,11 +27,7 @@ impl Policy {
     /// Loads the run in `dir` (its best weights).
     pub fn load(dir: &Path, device: Device) -> Result<Self, Error> {
         let (config, model, _) = RunDir(dir.to_path_buf()).load_model(device)?;
-        Ok(Self {
-            model,
-            config,
-            device,
-        })
+        Ok(Self::from_model(model, config, device))
     }
 
     /// Loads the run in `dir` for driving: on the first GPU when there is
@@ -41,8 +38,32 @@ impl Policy {
         Self::load(dir, Device::cuda_if_available())
     }
 
-    /// Wraps a model already in memory.
-    pub fn from_model(model: Model, config: TrainConfig, device: Device) -> Self {
+    /// An untrained network of `config`'s shape on the CPU, its weights
+    /// drawn from `seed`: a driver that does something arbitrary but is a
+    /// fixed function of what it sees (what the benchmark's lockstep tests
+    /// compare), and a floor for any trained one.
+    pub fn untrained(config: TrainConfig, seed: u64) -> Self {
+        let model = Model::new(config.model(), Device::Cpu, seed);
+        Self::from_model(model, config, Device::Cpu)
+    }
+
+    /// Drives in bfloat16 from now on: about twice the frames per second
+    /// on CPUs with AMX or AVX-512-BF16, at the price of the network
+    /// computing in 8 bits of mantissa (its controls move by about 1 % of
+    /// their range; the README gives the measured effect on the
+    /// benchmarks).
+    pub fn into_bf16(mut self) -> Self {
+        // Folded from the fp32 weights first, then the rest converted.
+        self.model.net.fold(Kind::BFloat16);
+        self.model.vs.bfloat16();
+        self
+    }
+
+    /// Wraps a model already in memory, its batch norms folded into its
+    /// convolutions for driving (the model is not to be trained after).
+    pub fn from_model(mut model: Model, config: TrainConfig, device: Device) -> Self {
+        let kind = model.net.head_kind();
+        model.net.fold(kind);
         Self {
             model,
             config,
@@ -58,50 +79,113 @@ impl Policy {
     /// The raw network output for one observation: the command's branch
     /// (REACH_GOAL drives with the follow-lane branch).
     fn predict(&self, obs: &Observation, command: Command) -> [f64; 3] {
-        let cam = obs
-            .camera
-            .expect("a learned driver needs the camera (run with rendering on)");
-        let (h, w) = (cam.height as i64, cam.width as i64);
-        let speed = Tensor::from_slice(&[obs.speed as f32]).to_device(self.device);
-        let input = match self.model.net.config().arch {
-            Arch::Squeeze => Input {
-                seg: Some(
-                    Tensor::from_slice(&cam.seg)
-                        .view([1, h, w])
-                        .to_device(self.device),
-                ),
-                rgb: None,
-                speed,
-                intentions: Some(
-                    Tensor::from_slice(&obs.intentions.to_array().map(|x| x as f32))
-                        .view([1, 3])
-                        .to_device(self.device),
-                ),
-            },
-            Arch::Mimic => Input {
-                seg: None,
-                rgb: Some(
-                    Tensor::from_slice(&cam.rgb)
-                        .view([1, h, w, 3])
-                        .permute([0, 3, 1, 2])
-                        .to_device(self.device),
-                ),
-                speed,
-                intentions: None,
-            },
+        self.predict_batch(&[Some((obs, command))])[0]
+    }
+
+    /// The raw outputs for a batch of observations, one network call; an
+    /// empty entry gets zero inputs (and an output nobody reads), so the
+    /// batch keeps its width and every row its place.
+    ///
+    /// # Panics
+    /// When an observation has no camera frame: a learned driver needs one.
+    pub fn predict_batch(&self, frames: &[Option<(&Observation, Command)>]) -> Vec<[f64; 3]> {
+        let n = frames.len();
+        let cams: Vec<Option<&CameraImage>> = frames
+            .iter()
+            .map(|f| {
+                f.map(|(obs, _)| {
+                    obs.camera
+                        .expect("a learned driver needs the camera (run with rendering on)")
+                })
+            })
+            .collect();
+        let Some(first) = cams.iter().flatten().next() else {
+            return vec![[0.0; 3]; n];
         };
-        let branch = branch_of(command).max(0);
+        let (h, w) = (first.height as usize, first.width as usize);
+        let speeds: Vec<f32> = frames
+            .iter()
+            .map(|f| f.map_or(0.0, |(o, _)| o.speed as f32))
+            .collect();
+        let speed = Tensor::from_slice(&speeds).to_device(self.device);
+        let (n64, h64, w64) = (n as i64, h as i64, w as i64);
+        let input = match self.model.net.config().arch {
+            Arch::Squeeze => {
+                let seg = gather(&cams, h * w, |c| &c.seg);
+                let ints: Vec<f32> = frames
+                    .iter()
+                    .flat_map(|f| {
+                        f.map_or([0.0; 3], |(o, _)| o.intentions.to_array().map(|x| x as f32))
+                    })
+                    .collect();
+                Input {
+                    seg: Some(
+                        Tensor::from_slice(&seg)
+                            .view([n64, h64, w64])
+                            .to_device(self.device),
+                    ),
+                    rgb: None,
+                    speed,
+                    intentions: Some(
+                        Tensor::from_slice(&ints)
+                            .view([n64, 3])
+                            .to_device(self.device),
+                    ),
+                }
+            }
+            Arch::Mimic => {
+                let rgb = gather(&cams, h * w * 3, |c| &c.rgb);
+                Input {
+                    seg: None,
+                    // Channels last in memory, as the camera writes it: the
+                    // convolutions run in that layout without a copy.
+                    rgb: Some(
+                        Tensor::from_slice(&rgb)
+                            .view([n64, h64, w64, 3])
+                            .permute([0, 3, 1, 2])
+                            .to_device(self.device),
+                    ),
+                    speed,
+                    intentions: None,
+                }
+            }
+        };
         let out = tch::no_grad(|| self.model.net.forward_t(&input, false));
         let v: Vec<f32> = Vec::try_from(
             out.branches
-                .get(0)
-                .get(branch)
                 .to_kind(Kind::Float)
-                .to_device(Device::Cpu),
+                .to_device(Device::Cpu)
+                .contiguous()
+                .view([-1]),
         )
-        .expect("three floats");
-        [v[0] as f64, v[1] as f64, v[2] as f64]
+        .expect("floats");
+        frames
+            .iter()
+            .enumerate()
+            .map(|(k, f)| {
+                let branch = f.map_or(0, |(_, c)| branch_of(c).max(0) as usize);
+                let o = (k * 4 + branch) * 3;
+                [v[o] as f64, v[o + 1] as f64, v[o + 2] as f64]
+            })
+            .collect()
     }
+}
+
+/// The bytes `field` picks from every camera frame, one after the other;
+/// zeros of `len` for an empty entry.
+fn gather(
+    cams: &[Option<&CameraImage>],
+    len: usize,
+    field: impl Fn(&CameraImage) -> &Vec<u8>,
+) -> Vec<u8> {
+    let mut out = Vec::with_capacity(cams.len() * len);
+    for c in cams {
+        match c {
+            Some(c) => out.extend_from_slice(field(c)),
+            None => out.resize(out.len() + len, 0),
+        }
+    }
+    out
 }
 
 /// The original's test-time post-processing: a brake below 0.05 is no
@@ -125,6 +209,41 @@ impl Driver for Policy {
     fn act(&mut self, obs: &Observation, command: Command) -> Control {
         let [s, t, b] = self.predict(obs, command);
         post_process(s, t, b)
+    }
+
+    fn needs_camera(&self) -> bool {
+        true
+    }
+}
+
+/// A [`Policy`] driving every slot of a lockstep batch with one network
+/// call per frame. The network keeps no state between frames, so slots
+/// need nothing at an episode's start. Whether a row's output depends on
+/// the other rows of its batch is up to libtorch's kernels (the README
+/// gives the measured difference); a run's batches depend only on its
+/// plan, so the same command gives the same results.
+impl BatchDriver for Policy {
+    fn reset(&mut self, _slot: usize, _episode: &EpisodeInfo) {}
+
+    /// Runs the network on the slots that have a frame only, in slot
+    /// order (an empty slot costs nothing; the batch shrinks as a run's
+    /// last episodes finish).
+    fn act_batch(&mut self, frames: &[Option<(Observation, Command)>]) -> Vec<Control> {
+        let live: Vec<Option<(&Observation, Command)>> = frames
+            .iter()
+            .filter_map(|f| f.as_ref().map(|(o, c)| Some((o, *c))))
+            .collect();
+        let mut out = self.predict_batch(&live).into_iter();
+        frames
+            .iter()
+            .map(|f| match f {
+                Some(_) => {
+                    let [s, t, b] = out.next().expect("one output per frame");
+                    post_process(s, t, b)
+                }
+                None => Control::default(),
+            })
+            .collect()
     }
 
     fn needs_camera(&self) -> bool {

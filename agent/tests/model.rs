@@ -5,7 +5,7 @@ mod common;
 
 use agent::bench::{random_input, random_targets};
 use agent::loss::{self, Embeddings, Targets};
-use agent::model::{Arch, Backbone, Depth, Model, ModelConfig, Output, ResNet, one_hot};
+use agent::model::{Arch, Backbone, Depth, Input, Model, ModelConfig, Output, ResNet, one_hot};
 use common::{one_thread, tiny_model};
 use tch::{Device, Kind, Tensor};
 
@@ -221,4 +221,74 @@ fn the_speed_branch_does_not_see_the_speed_input() {
     let b = m.net.forward_t(&input, false);
     assert!(a.speed.allclose(&b.speed, 0.0, 0.0, false));
     assert!(!a.branches.allclose(&b.branches, 1e-6, 1e-6, false));
+}
+
+#[test]
+fn folding_batch_norm_keeps_the_eval_output() {
+    one_thread();
+    for arch in [Arch::Squeeze, Arch::Mimic] {
+        let mut m = Model::new(tiny_model(arch), Device::Cpu, 4);
+        let input = random_input(arch, 3, Device::Cpu);
+        // Running statistics away from their initial 0 / 1.
+        for _ in 0..3 {
+            let _ = m.net.forward_t(&input, true);
+        }
+        let before = tch::no_grad(|| m.net.forward_t(&input, false));
+        m.net.fold(Kind::Float);
+        let after = tch::no_grad(|| m.net.forward_t(&input, false));
+        for (a, b) in [
+            (&after.branches, &before.branches),
+            (&after.p, &before.p),
+            (&after.i, &before.i),
+        ] {
+            let d = (a - b).abs().max().double_value(&[]);
+            let scale = b.abs().max().double_value(&[]);
+            assert!(
+                d <= 1e-4 * scale,
+                "{arch:?}: folded differs by {d} of {scale}"
+            );
+        }
+        // Training passes still use the layers themselves.
+        let t = m.net.forward_t(&input, true);
+        assert_eq!(t.branches.size(), [3, 4, 3]);
+    }
+}
+
+/// Each row of a batched eval pass is the pass of that row alone, up to
+/// rounding: at the CPU profile's width, folded, as driving runs it.
+/// libtorch's kernels are not batch-invariant here (rows differ by about
+/// 1e-6), which is why lockstep and one-episode-at-a-time runs can end an
+/// episode differently (the README gives how often).
+#[test]
+fn a_batched_pass_gives_each_row_what_it_gives_alone() {
+    one_thread();
+    for arch in [Arch::Squeeze, Arch::Mimic] {
+        let config = ModelConfig {
+            arch,
+            backbone: Backbone {
+                depth: Depth::ResNet18,
+                width: 0.25,
+            },
+        };
+        let mut m = Model::new(config, Device::Cpu, 6);
+        m.net.fold(Kind::Float);
+        let n = 8;
+        let mut input = random_input(arch, n, Device::Cpu);
+        input.rgb = input
+            .rgb
+            .map(|t| t.permute([0, 2, 3, 1]).contiguous().permute([0, 3, 1, 2]));
+        let all = tch::no_grad(|| m.net.forward_t(&input, false)).branches;
+        let row = |t: &Option<Tensor>, k: i64| t.as_ref().map(|t| t.narrow(0, k, 1));
+        for k in 0..n {
+            let one = Input {
+                seg: row(&input.seg, k),
+                rgb: row(&input.rgb, k),
+                speed: input.speed.narrow(0, k, 1),
+                intentions: row(&input.intentions, k),
+            };
+            let alone = tch::no_grad(|| m.net.forward_t(&one, false)).branches;
+            let d = (alone - all.narrow(0, k, 1)).abs().max().double_value(&[]);
+            assert!(d < 1e-4, "{arch:?} row {k}: {d}");
+        }
+    }
 }

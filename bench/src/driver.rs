@@ -4,7 +4,7 @@
 
 use std::path::PathBuf;
 
-use sim::driver::Driver;
+use sim::driver::{BatchDriver, Driver, PerSlot};
 use sim::expert::Expert;
 
 /// A parsed `--driver` value.
@@ -103,5 +103,29 @@ impl DriverSpec {
                 .map(|p| Box::new(p) as Box<dyn Driver>)
                 .map_err(|e| e.to_string()),
         }
+    }
+
+    /// A driver for `slots` lockstep slots: a network decides for all of
+    /// them in one call on `threads` libtorch threads (in bfloat16 when
+    /// `bf16`); the expert is one expert per slot.
+    pub fn build_batched(
+        &self,
+        slots: usize,
+        threads: i32,
+        bf16: bool,
+    ) -> Result<Box<dyn BatchDriver>, String> {
+        match self {
+            Self::Expert => Ok(Box::new(PerSlot::new(slots, Expert::default))),
+            Self::Network { path, .. } => agent::policy::Policy::load_for_driving(path, threads)
+                .map(|p| if bf16 { p.into_bf16() } else { p })
+                .map(|p| Box::new(p) as Box<dyn BatchDriver>)
+                .map_err(|e| e.to_string()),
+        }
+    }
+
+    /// Whether this is a trained network (which the benchmark drives in
+    /// lockstep batches by default).
+    pub fn is_network(&self) -> bool {
+        matches!(self, Self::Network { .. })
     }
 }

@@ -9,6 +9,8 @@
 //! - [`judge`]: the per-frame rules (arrival, timeout, collisions, lights,
 //!   lane and off-road infractions).
 //! - [`runner`]: episodes in parallel, one world per worker.
+//! - [`lockstep`]: episodes side by side in batch slots, one batched
+//!   driver call per frame (how networks are benchmarked).
 //! - [`record`]: `episodes.jsonl`, appended per episode, resumable.
 //! - [`table`]: success tables `mean ± std` over repetitions, km per
 //!   infraction.
@@ -18,6 +20,7 @@
 
 pub mod driver;
 pub mod judge;
+pub mod lockstep;
 pub mod published;
 pub mod record;
 pub mod runner;

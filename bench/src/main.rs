@@ -5,6 +5,7 @@ use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use bench::driver::DriverSpec;
+use bench::lockstep;
 use bench::published;
 use bench::record::{self, EpisodeRecord, Results};
 use bench::runner::{self, Filter};
@@ -12,6 +13,9 @@ use bench::suite::Suite;
 use bench::table::{self, Score};
 use clap::{Args, Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
+
+/// Lockstep slots for network drivers unless `--batch` says otherwise.
+const DEFAULT_BATCH: usize = 32;
 
 #[derive(Parser)]
 #[command(
@@ -44,6 +48,12 @@ enum Cmd {
     },
 }
 
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+enum DrivePrecision {
+    Fp32,
+    Bf16,
+}
+
 #[derive(Args, Clone)]
 struct RunArgs {
     /// expert, squeeze:RUN_DIR, mimic:RUN_DIR, sam-nm:RUN_DIR or net:RUN_DIR.
@@ -64,9 +74,20 @@ struct RunArgs {
     /// Parallel episodes (default: one per core).
     #[arg(long)]
     workers: Option<usize>,
-    /// libtorch threads per worker (network drivers).
-    #[arg(long, default_value_t = 1)]
-    threads: i32,
+    /// Episodes driven side by side in lockstep, one batched network call
+    /// per frame (network drivers; default 32, measured fastest here);
+    /// 1 runs one episode per worker with batch-1 inference.
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
+    batch: Option<u32>,
+    /// libtorch threads: per worker with --batch 1 (default 1), for the
+    /// batched call otherwise (default: one per core).
+    #[arg(long)]
+    threads: Option<i32>,
+    /// Numbers a network drives with (lockstep batches only): fp32 as
+    /// trained, or bf16 (faster on AMX / AVX-512-BF16 CPUs, slightly
+    /// different controls). Results are filed apart (`<driver>-bf16`).
+    #[arg(long, value_enum, default_value = "fp32")]
+    precision: DrivePrecision,
     /// Base seed of the traffic.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -132,20 +153,42 @@ fn run_suite(name: &str, a: RunArgs, scores: &[Score], tasks: &[&str]) -> Result
     if specs.is_empty() {
         bail!("no episode matches --conditions/--traffic/--routes");
     }
-    let dir = a.results.join(name).join(a.driver.name());
+    let bf16 = a.precision == DrivePrecision::Bf16;
+    if bf16 && !a.driver.is_network() {
+        bail!("--precision bf16 is for network drivers");
+    }
+    let driver_name = if bf16 {
+        format!("{}-bf16", a.driver.name())
+    } else {
+        a.driver.name()
+    };
+    let dir = a.results.join(name).join(&driver_name);
     let results = Results::open(&dir.join("episodes.jsonl"))?;
     let todo = specs.iter().filter(|s| !results.has(&s.key)).count();
-    let workers = a
-        .workers
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let workers = a.workers.unwrap_or(cores);
+    let default_batch = if a.driver.is_network() {
+        DEFAULT_BATCH
+    } else {
+        1
+    };
+    let batch = a.batch.map_or(default_batch, |b| b as usize);
+    if bf16 && batch == 1 {
+        bail!("--precision bf16 drives in lockstep batches only (use --batch 2 or more)");
+    }
     eprintln!(
-        "{}: {} episodes ({} done before, {} to run) with {} on {} workers → {}",
+        "{}: {} episodes ({} done before, {} to run) with {} on {} workers{} → {}",
         suite.name,
         specs.len(),
         specs.len() - todo,
         todo,
-        a.driver.name(),
+        driver_name,
         workers,
+        if batch > 1 {
+            format!(", {batch} in lockstep")
+        } else {
+            String::new()
+        },
         dir.display()
     );
     let bar = ProgressBar::new(todo as u64);
@@ -157,25 +200,46 @@ fn run_suite(name: &str, a: RunArgs, scores: &[Score], tasks: &[&str]) -> Result
     );
     let tally = std::sync::Mutex::new((0usize, 0usize));
     let t0 = Instant::now();
-    let spec = a.driver.clone();
-    let threads = a.threads;
     let video_dir = dir.join("videos");
-    runner::run(
-        &specs,
-        &suite,
-        &results,
-        workers,
-        &|| spec.build(threads),
-        a.videos,
-        &video_dir,
-        &|r: &EpisodeRecord| {
-            let mut t = tally.lock().expect("unpoisoned");
-            t.0 += usize::from(r.success);
-            t.1 += 1;
-            bar.set_message(format!("success {}/{}", t.0, t.1));
-            bar.inc(1);
-        },
-    )?;
+    let on_done = |r: &EpisodeRecord| {
+        let mut t = tally.lock().expect("unpoisoned");
+        t.0 += usize::from(r.success);
+        t.1 += 1;
+        bar.set_message(format!("success {}/{}", t.0, t.1));
+        bar.inc(1);
+    };
+    let mut timings = None;
+    if batch > 1 {
+        let threads = a.threads.unwrap_or(cores as i32);
+        let mut driver = a
+            .driver
+            .build_batched(batch, threads, bf16)
+            .map_err(anyhow::Error::msg)?;
+        timings = Some(lockstep::run(
+            &specs,
+            &suite,
+            &results,
+            workers,
+            batch,
+            driver.as_mut(),
+            a.videos,
+            &video_dir,
+            &on_done,
+        )?);
+    } else {
+        let spec = a.driver.clone();
+        let threads = a.threads.unwrap_or(1);
+        runner::run(
+            &specs,
+            &suite,
+            &results,
+            workers,
+            &|| spec.build(threads),
+            a.videos,
+            &video_dir,
+            &on_done,
+        )?;
+    }
     bar.finish_and_clear();
     let wall = t0.elapsed().as_secs_f64();
     // Read back everything this driver has for the suite, keep the planned episodes.
@@ -191,7 +255,21 @@ fn run_suite(name: &str, a: RunArgs, scores: &[Score], tasks: &[&str]) -> Result
             sim_s / wall.max(1e-9)
         );
     }
-    let runs = vec![(a.driver.name(), recs.clone())];
+    if let Some(t) = timings.filter(|t| t.frames > 0) {
+        let parts: Vec<String> = t
+            .per_frame_ms()
+            .iter()
+            .map(|(name, ms)| format!("{name} {ms:.3}"))
+            .collect();
+        eprintln!(
+            "lockstep: {} frames in {} rounds, {:.0} frames/s; ms per frame: {} (worker parts summed over {workers} workers)",
+            t.frames,
+            t.rounds,
+            t.frames_per_s(),
+            parts.join(", ")
+        );
+    }
+    let runs = vec![(driver_name.clone(), recs.clone())];
     let mut md = String::new();
     for &score in scores {
         let t = table::table(&suite, score, tasks, &runs);

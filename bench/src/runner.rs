@@ -10,7 +10,7 @@ use sim::driver::Driver;
 use sim::episode::Episode;
 use sim::render::{Renderer, TownScene};
 use sim::weather::Weather;
-use sim::world::Scenario;
+use sim::world::{Control, Scenario};
 
 use crate::judge::{End, Judge, Rules};
 pub use crate::record::EpisodeSpec;
@@ -108,8 +108,87 @@ pub struct Camera<'a> {
     pub scene: &'a TownScene,
 }
 
-/// A frame's hook (for videos): the episode after the step.
-pub type FrameHook<'a> = dyn FnMut(&Episode, Option<&sim::render::CameraImage>) + 'a;
+/// An episode under way with its judge: what both runners (one episode
+/// per worker, and lockstep batches) step frame by frame.
+pub struct Running {
+    /// What is being run.
+    pub spec: EpisodeSpec,
+    /// The episode.
+    pub ep: Episode,
+    judge: Judge,
+    rules: Rules,
+    route_m: f64,
+}
+
+impl Running {
+    /// Builds the episode's world and route and its judge.
+    pub fn start(spec: &EpisodeSpec, suite: &Suite, town: Arc<Town>) -> Result<Self, RunError> {
+        let goal_pos = town
+            .spawn_points()
+            .get(spec.goal)
+            .ok_or_else(|| {
+                RunError::Setup(format!("{} has no spawn point {}", town.name(), spec.goal))
+            })?
+            .pos;
+        let scenario = Scenario {
+            town: town.clone(),
+            weather: spec.key.weather,
+            vehicles: spec.vehicles,
+            pedestrians: spec.pedestrians,
+            seed: spec.seed,
+            ego: Some(spec.start),
+        };
+        let ep = Episode::new(scenario, spec.goal).map_err(|e| {
+            RunError::Setup(format!("{} {}→{}: {e}", town.name(), spec.start, spec.goal))
+        })?;
+        let b = &suite.benchmark;
+        let route_m = ep.route().length();
+        let rules = Rules {
+            success_m: b.success_distance_m,
+            timeout_s: b.timeout.seconds(route_m),
+            collisions_end: b.collisions_end_episode,
+        };
+        Ok(Self {
+            spec: spec.clone(),
+            ep,
+            judge: Judge::new(rules, goal_pos),
+            rules,
+            route_m,
+        })
+    }
+
+    /// Steps one frame with `control` and judges it: the episode's end,
+    /// once there is one.
+    pub fn step(&mut self, control: Control) -> Option<End> {
+        self.ep.step(control);
+        self.judge_frame()
+    }
+
+    /// Judges the frame just stepped: the episode's end, once there is one.
+    pub fn judge_frame(&mut self) -> Option<End> {
+        let world = self.ep.world();
+        self.judge
+            .frame(&world.scenario().town, world.measurements())
+    }
+
+    /// The record of the episode, ended by `end`.
+    pub fn record(&self, end: End) -> EpisodeRecord {
+        let (initial, last) = self.judge.distances();
+        EpisodeRecord {
+            spec: self.spec.clone(),
+            end,
+            success: end == End::Success,
+            route_m: self.route_m,
+            timeout_s: self.rules.timeout_s,
+            time_s: self.ep.world().time(),
+            initial_distance_m: initial,
+            final_distance_m: last,
+            driven_km: self.judge.driven_m() / 1000.0,
+            counts: self.judge.counts(),
+            intensity: self.judge.intensity(),
+        }
+    }
+}
 
 /// Drives one episode to its end and judges it.
 pub fn run_episode(
@@ -119,65 +198,21 @@ pub fn run_episode(
     weather: &Weather,
     driver: &mut dyn Driver,
     mut camera: Option<Camera>,
-    hook: Option<&mut FrameHook>,
 ) -> Result<EpisodeRecord, RunError> {
-    let goal_pos = town
-        .spawn_points()
-        .get(spec.goal)
-        .ok_or_else(|| {
-            RunError::Setup(format!("{} has no spawn point {}", town.name(), spec.goal))
-        })?
-        .pos;
-    let scenario = Scenario {
-        town: town.clone(),
-        weather: spec.key.weather,
-        vehicles: spec.vehicles,
-        pedestrians: spec.pedestrians,
-        seed: spec.seed,
-        ego: Some(spec.start),
-    };
-    let mut ep = Episode::new(scenario, spec.goal).map_err(|e| {
-        RunError::Setup(format!("{} {}→{}: {e}", town.name(), spec.start, spec.goal))
-    })?;
-    let b = &suite.benchmark;
-    let route_m = ep.route().length();
-    let rules = Rules {
-        success_m: b.success_distance_m,
-        timeout_s: b.timeout.seconds(route_m),
-        collisions_end: b.collisions_end_episode,
-    };
-    let mut judge = Judge::new(rules, goal_pos);
-    driver.reset(ep.info());
-    let mut hook = hook;
+    let mut run = Running::start(spec, suite, town)?;
+    driver.reset(run.ep.info());
     let end = loop {
         let cam = match camera.as_mut() {
-            Some(c) => Some(c.renderer.render(c.scene, ep.world(), weather)?),
+            Some(c) => Some(c.renderer.render(c.scene, run.ep.world(), weather)?),
             None => None,
         };
-        let command = ep.command();
-        let control = driver.act(&ep.observe(cam.as_ref()), command);
-        ep.step(control);
-        if let Some(h) = hook.as_mut() {
-            h(&ep, cam.as_ref());
-        }
-        if let Some(end) = judge.frame(&town, ep.world().measurements()) {
+        let command = run.ep.command();
+        let control = driver.act(&run.ep.observe(cam.as_ref()), command);
+        if let Some(end) = run.step(control) {
             break end;
         }
     };
-    let (initial, last) = judge.distances();
-    Ok(EpisodeRecord {
-        spec: spec.clone(),
-        end,
-        success: end == End::Success,
-        route_m,
-        timeout_s: rules.timeout_s,
-        time_s: ep.world().time(),
-        initial_distance_m: initial,
-        final_distance_m: last,
-        driven_km: judge.driven_m() / 1000.0,
-        counts: judge.counts(),
-        intensity: judge.intensity(),
-    })
+    Ok(run.record(end))
 }
 
 /// Loads towns and weathers once for all workers.
@@ -279,15 +314,7 @@ pub fn run(
                     } else {
                         None
                     };
-                    match run_episode(
-                        spec,
-                        suite,
-                        town.clone(),
-                        weather,
-                        driver.as_mut(),
-                        camera,
-                        None,
-                    ) {
+                    match run_episode(spec, suite, town.clone(), weather, driver.as_mut(), camera) {
                         Ok(rec) => {
                             if videos.wants(&rec) {
                                 let r = renderer.as_mut().expect("made above");

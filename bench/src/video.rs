@@ -17,7 +17,7 @@ use sim::weather::Weather;
 
 use crate::judge::End;
 use crate::record::EpisodeRecord;
-use crate::runner::{Camera, EpisodeSpec, RunError, run_episode};
+use crate::runner::{EpisodeSpec, RunError, Running};
 use crate::suite::Suite;
 
 /// Which episodes get videos.
@@ -122,6 +122,93 @@ fn write_gif(path: &Path, frames: &[RgbaImage]) -> Result<(), RunError> {
         .map_err(|e| RunError::Setup(format!("{}: {e}", path.display())))
 }
 
+/// What a video needs of an episode as it runs: every fifth frame's
+/// measurements, command and camera image, the last 30 s of them. Cheap
+/// to keep beside every episode of a lockstep batch (no drawing until the
+/// episode ends and its video is wanted).
+#[derive(Default)]
+pub struct Tape {
+    frames: VecDeque<(sim::world::Measurements, sim::Command)>,
+    cams: VecDeque<CameraImage>,
+}
+
+impl Tape {
+    /// Takes the frame just stepped, if it is one the video shows.
+    pub fn frame(&mut self, ep: &sim::episode::Episode, cam: Option<&CameraImage>) {
+        let m = ep.world().measurements();
+        if !m.frame.is_multiple_of(EVERY) {
+            return;
+        }
+        self.frames.push_back((m.clone(), ep.command()));
+        if let Some(cam) = cam {
+            self.cams.push_back(cam.clone());
+        }
+        while self.frames.len() > KEEP {
+            self.frames.pop_front();
+        }
+        while self.cams.len() > KEEP {
+            self.cams.pop_front();
+        }
+    }
+
+    /// Draws and writes `<stem>_map.gif` and `<stem>_camera.gif` into
+    /// `dir`; `ep` is the episode as it ended.
+    pub fn write(
+        self,
+        rec: &EpisodeRecord,
+        ep: &sim::episode::Episode,
+        dir: &Path,
+    ) -> Result<Vec<PathBuf>, RunError> {
+        let town = ep.world().scenario().town.clone();
+        let base = Canvas::new(
+            &town,
+            &MapOptions {
+                scale: 1.0,
+                spawn_points: false,
+                spawn_labels: false,
+                route: Some((
+                    ep.route().clone(),
+                    format!("{} → {}", rec.spec.start, rec.spec.goal),
+                )),
+            },
+        );
+        let mut maps: Vec<RgbaImage> = self
+            .frames
+            .iter()
+            .map(|(m, command)| {
+                let mut c = base.clone();
+                c.draw_world(&town, m);
+                c.caption(&format!(
+                    "t = {:5.1} s  {}  {:.0} km/h",
+                    m.time,
+                    command.name(),
+                    m.ego.map_or(0.0, |e| e.speed * 3.6)
+                ));
+                c.to_image()
+            })
+            .collect();
+        // The ending, on a last frame of its own.
+        let mut c = base;
+        c.draw_world(&town, ep.world().measurements());
+        c.caption(&ending(rec));
+        maps.push(c.to_image());
+        let cams: Vec<RgbaImage> = self.cams.iter().map(camera_frame).collect();
+        std::fs::create_dir_all(dir)
+            .map_err(|e| RunError::Setup(format!("{}: {e}", dir.display())))?;
+        let s = stem(rec);
+        let mut out = Vec::new();
+        for (name, frames) in [("map", maps), ("camera", cams)] {
+            if frames.is_empty() {
+                continue;
+            }
+            let p = dir.join(format!("{s}_{name}.gif"));
+            write_gif(&p, &frames)?;
+            out.push(p);
+        }
+        Ok(out)
+    }
+}
+
 /// Replays `spec` with `driver` and writes `<stem>_map.gif` and
 /// `<stem>_camera.gif` into `dir`.
 #[allow(clippy::too_many_arguments)]
@@ -135,77 +222,18 @@ pub fn record(
     scene: &TownScene,
     dir: &Path,
 ) -> Result<Vec<PathBuf>, RunError> {
-    let mut base: Option<Canvas> = None;
-    let mut maps: VecDeque<RgbaImage> = VecDeque::new();
-    let mut cams: VecDeque<RgbaImage> = VecDeque::new();
-    let mut last: Option<sim::world::Measurements> = None;
-    let t = town.clone();
-    let mut hook = |ep: &sim::episode::Episode, cam: Option<&CameraImage>| {
-        let m = ep.world().measurements();
-        last = Some(m.clone());
-        if !m.frame.is_multiple_of(EVERY) {
-            return;
-        }
-        let b = base.get_or_insert_with(|| {
-            Canvas::new(
-                &t,
-                &MapOptions {
-                    scale: 1.0,
-                    spawn_points: false,
-                    spawn_labels: false,
-                    route: Some((
-                        ep.route().clone(),
-                        format!("{} → {}", spec.start, spec.goal),
-                    )),
-                },
-            )
-        });
-        let mut c = b.clone();
-        c.draw_world(&t, m);
-        c.caption(&format!(
-            "t = {:5.1} s  {}  {:.0} km/h",
-            m.time,
-            ep.command().name(),
-            m.ego.map_or(0.0, |e| e.speed * 3.6)
-        ));
-        maps.push_back(c.to_image());
-        if let Some(cam) = cam {
-            cams.push_back(camera_frame(cam));
-        }
-        while maps.len() > KEEP {
-            maps.pop_front();
-        }
-        while cams.len() > KEEP {
-            cams.pop_front();
+    let mut run = Running::start(spec, suite, town)?;
+    driver.reset(run.ep.info());
+    let mut tape = Tape::default();
+    let end = loop {
+        let cam = renderer.render(scene, run.ep.world(), weather)?;
+        let command = run.ep.command();
+        let control = driver.act(&run.ep.observe(Some(&cam)), command);
+        let end = run.step(control);
+        tape.frame(&run.ep, Some(&cam));
+        if let Some(end) = end {
+            break end;
         }
     };
-    let camera = Camera { renderer, scene };
-    let rec = run_episode(
-        spec,
-        suite,
-        town.clone(),
-        weather,
-        driver,
-        Some(camera),
-        Some(&mut hook),
-    )?;
-    // The ending, on a last frame of its own.
-    if let (Some(b), Some(m)) = (&base, &last) {
-        let mut c = b.clone();
-        c.draw_world(&town, m);
-        c.caption(&ending(&rec));
-        maps.push_back(c.to_image());
-    }
-    std::fs::create_dir_all(dir).map_err(|e| RunError::Setup(format!("{}: {e}", dir.display())))?;
-    let s = stem(&rec);
-    let mut out = Vec::new();
-    for (name, frames) in [("map", maps), ("camera", cams)] {
-        if frames.is_empty() {
-            continue;
-        }
-        let p = dir.join(format!("{s}_{name}.gif"));
-        write_gif(&p, &Vec::from(frames))?;
-        out.push(p);
-    }
-    Ok(out)
+    tape.write(&run.record(end), &run.ep, dir)
 }

@@ -60,3 +60,56 @@ pub trait Driver {
         false
     }
 }
+
+/// A driver that decides for many episodes in one call: a network's
+/// batched forward pass costs far less per frame than one pass per
+/// episode, so the benchmark runs episodes in lockstep and asks once per
+/// frame.
+///
+/// The batch has a fixed width (the runner's `--batch`): entry `k` is the
+/// frame of the episode in slot `k`, `None` where the slot is empty (an
+/// episode ended, or the queue ran dry). A slot keeps its row, so an
+/// episode's inputs sit at the same place in every call.
+pub trait BatchDriver {
+    /// Called when slot `slot` starts a new episode.
+    fn reset(&mut self, slot: usize, episode: &EpisodeInfo);
+    /// One control per entry of `frames` (anything for `None`).
+    fn act_batch(&mut self, frames: &[Option<(Observation, Command)>]) -> Vec<Control>;
+    /// Whether the observations need the camera.
+    fn needs_camera(&self) -> bool;
+}
+
+/// Any per-episode [`Driver`] as a [`BatchDriver`]: one driver per slot.
+pub struct PerSlot<D> {
+    drivers: Vec<D>,
+}
+
+impl<D: Driver> PerSlot<D> {
+    /// One driver per slot, made by `make`.
+    pub fn new(slots: usize, make: impl FnMut() -> D) -> Self {
+        Self {
+            drivers: std::iter::repeat_with(make).take(slots).collect(),
+        }
+    }
+}
+
+impl<D: Driver> BatchDriver for PerSlot<D> {
+    fn reset(&mut self, slot: usize, episode: &EpisodeInfo) {
+        self.drivers[slot].reset(episode);
+    }
+
+    fn act_batch(&mut self, frames: &[Option<(Observation, Command)>]) -> Vec<Control> {
+        frames
+            .iter()
+            .zip(&mut self.drivers)
+            .map(|(f, d)| match f {
+                Some((obs, command)) => d.act(obs, *command),
+                None => Control::default(),
+            })
+            .collect()
+    }
+
+    fn needs_camera(&self) -> bool {
+        self.drivers.first().is_some_and(|d| d.needs_camera())
+    }
+}

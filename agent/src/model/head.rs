@@ -1,8 +1,8 @@
 //! The part the squeeze and mimic networks share: speed encoder, joint
 //! layers, the four command branches and the speed-prediction branch.
 
-use tch::Tensor;
 use tch::nn;
+use tch::{Kind, Tensor};
 
 use super::resnet::linear;
 
@@ -43,6 +43,25 @@ impl Mlp2 {
     }
 }
 
+/// Dropout whose mask is drawn in fp32 whatever the activations' type,
+/// so a mixed-precision run drops the units the fp32 run with the same
+/// seed drops (libtorch draws its own dropout's mask in the input's type,
+/// and differently per type).
+#[derive(Debug, Clone, Copy)]
+struct Dropout(f64);
+
+impl nn::ModuleT for Dropout {
+    fn forward_t(&self, xs: &Tensor, train: bool) -> Tensor {
+        if !train {
+            return xs.shallow_clone();
+        }
+        let keep = Tensor::rand(xs.size(), (Kind::Float, xs.device()))
+            .ge(self.0)
+            .to_kind(xs.kind());
+        xs * keep * (1.0 / (1.0 - self.0))
+    }
+}
+
 /// One output branch: `512 → 256 → 256 → n`, dropout 0.5 before the second
 /// ReLU, linear output.
 #[derive(Debug)]
@@ -65,7 +84,7 @@ impl Branch {
         xs.apply(&self.l1)
             .relu()
             .apply(&self.l2)
-            .dropout(0.5, train)
+            .apply_t(&Dropout(0.5), train)
             .relu()
             .apply(&self.out)
     }

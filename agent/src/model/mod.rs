@@ -118,13 +118,34 @@ impl Network {
         &self.config
     }
 
+    /// The numeric type of the weights (inputs are converted to it).
+    pub fn head_kind(&self) -> Kind {
+        self.head.speed_in.kind()
+    }
+
+    /// Folds every backbone's batch norms into its convolutions, stored as
+    /// `kind` (see [`ResNet::fold`]): the driving form of a trained
+    /// network. Eval-mode passes use it from then on.
+    pub fn fold(&mut self, kind: Kind) {
+        match &mut self.perception {
+            Perception::Squeeze { seg, .. } => seg.fold(kind),
+            Perception::Mimic {
+                perception,
+                intentions,
+            } => {
+                perception.fold(kind);
+                intentions.fold(kind);
+            }
+        }
+    }
+
     /// Runs the network; `train` enables dropout and batch statistics.
     ///
     /// # Panics
     /// When an input the architecture needs is missing.
     pub fn forward_t(&self, input: &Input, train: bool) -> Output {
         // Inputs take the weights' kind, so a bf16-converted model runs too.
-        let kind = self.head.speed_in.kind();
+        let kind = self.head_kind();
         let speed = (input.speed.to_kind(kind) / SPEED_FACTOR).unsqueeze(1);
         let (p, i) = match &self.perception {
             Perception::Squeeze { seg, intentions } => {

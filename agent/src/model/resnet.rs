@@ -1,8 +1,8 @@
 //! The torchvision-style ResNet backbone of the original code, at 88×200.
 
 use serde::{Deserialize, Serialize};
-use tch::Tensor;
 use tch::nn::{self, ModuleT};
+use tch::{Kind, Tensor};
 
 /// ResNet depth: the number of basic blocks per stage.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -81,6 +81,75 @@ pub fn linear(p: nn::Path, cin: i64, cout: i64) -> nn::Linear {
     nn::linear(p, cin, cout, cfg)
 }
 
+/// A convolution with the batch norm after it folded in (inference only):
+/// `bn(conv(x)) = conv'(x) + b'` with the running statistics, one call
+/// instead of two.
+#[derive(Debug)]
+struct Folded {
+    ws: Tensor,
+    bs: Tensor,
+    stride: i64,
+    padding: i64,
+}
+
+/// libtorch's batch-norm epsilon, which `bn` keeps.
+const BN_EPS: f64 = 1e-5;
+
+impl Folded {
+    /// Computed in fp32 whatever the layers hold, stored as `kind`.
+    fn new(conv: &nn::Conv2D, bn: &nn::BatchNorm, stride: i64, padding: i64, kind: Kind) -> Self {
+        tch::no_grad(|| {
+            let f = |t: &Tensor| t.to_kind(Kind::Float);
+            let gamma = f(bn.ws.as_ref().expect("batch norm has a weight"));
+            let beta = f(bn.bs.as_ref().expect("batch norm has a bias"));
+            let scale = gamma / (f(&bn.running_var) + BN_EPS).sqrt();
+            // Channels last, the layout the camera's frames arrive in.
+            let ws = (f(&conv.ws) * scale.view([-1, 1, 1, 1]))
+                .to_kind(kind)
+                .permute([0, 2, 3, 1])
+                .contiguous()
+                .permute([0, 3, 1, 2]);
+            Self {
+                ws,
+                bs: (beta - f(&bn.running_mean) * scale).to_kind(kind),
+                stride,
+                padding,
+            }
+        })
+    }
+
+    fn forward(&self, xs: &Tensor) -> Tensor {
+        xs.conv2d(
+            &self.ws,
+            Some(&self.bs),
+            [self.stride, self.stride],
+            [self.padding, self.padding],
+            [1, 1],
+            1,
+        )
+    }
+}
+
+/// A basic block's convolutions with their batch norms folded in.
+#[derive(Debug)]
+struct FoldedBlock {
+    conv1: Folded,
+    conv2: Folded,
+    down: Option<Folded>,
+}
+
+impl FoldedBlock {
+    fn forward(&self, xs: &Tensor) -> Tensor {
+        let y = self.conv1.forward(xs).relu();
+        let y = self.conv2.forward(&y);
+        let skip = match &self.down {
+            Some(d) => d.forward(xs),
+            None => xs.shallow_clone(),
+        };
+        (y + skip).relu_()
+    }
+}
+
 #[derive(Debug)]
 struct BasicBlock {
     conv1: nn::Conv2D,
@@ -88,6 +157,7 @@ struct BasicBlock {
     conv2: nn::Conv2D,
     bn2: nn::BatchNorm,
     down: Option<(nn::Conv2D, nn::BatchNorm)>,
+    stride: i64,
 }
 
 impl BasicBlock {
@@ -104,6 +174,18 @@ impl BasicBlock {
             conv2: conv(&p / "conv2", cout, cout, 3, 1, 1),
             bn2: bn(&p / "bn2", cout),
             down,
+            stride,
+        }
+    }
+
+    fn folded(&self, kind: Kind) -> FoldedBlock {
+        FoldedBlock {
+            conv1: Folded::new(&self.conv1, &self.bn1, self.stride, 1, kind),
+            conv2: Folded::new(&self.conv2, &self.bn2, 1, 1, kind),
+            down: self
+                .down
+                .as_ref()
+                .map(|(c, b)| Folded::new(c, b, self.stride, 0, kind)),
         }
     }
 
@@ -130,6 +212,8 @@ pub struct ResNet {
     bn1: nn::BatchNorm,
     layers: Vec<Vec<BasicBlock>>,
     fc: nn::Linear,
+    /// The driving form, once [`ResNet::fold`] made it.
+    folded: Option<(Folded, Vec<FoldedBlock>)>,
 }
 
 impl ResNet {
@@ -164,11 +248,39 @@ impl ResNet {
             bn1: bn(&p / "bn1", base),
             layers,
             fc: linear(&p / "fc", Self::flat_features(backbone), out),
+            folded: None,
         }
+    }
+
+    /// Folds every batch norm into the convolution before it, for driving:
+    /// from now on eval-mode passes run the folded convolutions (a third
+    /// fewer libtorch calls, the same function up to rounding). Training
+    /// passes are unaffected but a folded network must not be trained:
+    /// the folded copy would not follow its weights. The folded
+    /// convolutions are computed in fp32 and stored as `kind`.
+    pub fn fold(&mut self, kind: Kind) {
+        let stem = Folded::new(&self.conv1, &self.bn1, 2, 3, kind);
+        let blocks = self
+            .layers
+            .iter()
+            .flatten()
+            .map(|b| b.folded(kind))
+            .collect();
+        self.folded = Some((stem, blocks));
     }
 
     /// Image (N, C, 88, 200) → (N, out), linear.
     pub fn forward_t(&self, xs: &Tensor, train: bool) -> Tensor {
+        if let (Some((stem, blocks)), false) = (&self.folded, train) {
+            let mut x = stem
+                .forward(xs)
+                .relu()
+                .max_pool2d([3, 3], [2, 2], [1, 1], [1, 1], false);
+            for b in blocks {
+                x = b.forward(&x);
+            }
+            return self.pool_fc(&x);
+        }
         let mut x = xs
             .apply(&self.conv1)
             .apply_t(&self.bn1, train)
@@ -179,6 +291,11 @@ impl ResNet {
                 x = block.forward_t(&x, train);
             }
         }
+        self.pool_fc(&x)
+    }
+
+    /// layer4's output → the linear output.
+    fn pool_fc(&self, x: &Tensor) -> Tensor {
         x.avg_pool2d([2, 2], [2, 2], [0, 0], false, true, None::<i64>)
             .flatten(1, -1)
             .apply(&self.fc)

@@ -14,6 +14,10 @@ pub enum Precision {
     /// Weights, activations, gradients and Adam's moments in bfloat16
     /// (AMX / AVX-512 BF16 on CPUs that have them).
     Bf16,
+    /// Forward and backward passes in bfloat16, batch norm and the weights
+    /// Adam updates in fp32 (what PyTorch's CPU autocast does); the saved
+    /// network is fp32.
+    Mixed,
 }
 
 /// Which of the paper's networks is trained.

@@ -28,7 +28,7 @@ use crate::data::{Dataset, Needs};
 use crate::embed::Embeddings;
 use crate::loss::{self, Embeddings as Targets};
 use crate::model::Model;
-use crate::optim::Adam;
+use crate::optim::{Adam, Optimizer};
 use metrics::Record;
 
 /// Files of a run directory.
@@ -188,7 +188,7 @@ pub fn train(
     if config.precision == Precision::Bf16 {
         model.vs.bfloat16();
     }
-    let mut adam = Adam::new(&model.vs, config.lr);
+    let mut opt = Optimizer::new(&model, config.lr, config.precision);
     let mut progress = Progress {
         lr: config.lr,
         ..Default::default()
@@ -205,10 +205,11 @@ pub fn train(
         }
         let ck = checkpoint::load(&run.last())?;
         ck.restore_model(&mut model)?;
-        ck.restore_adam(&mut adam)?;
+        ck.restore_adam(&mut opt.adam)?;
+        opt.weights_changed();
         progress = ck.progress;
         losses = ck.losses;
-        adam.lr = progress.lr;
+        opt.adam.lr = progress.lr;
         metrics::truncate(&run.metrics(), progress.step)?;
         tracing::info!(step = progress.step, "resuming");
     } else {
@@ -257,11 +258,11 @@ pub fn train(
             seed_step(config.seed, progress.step);
             let (input, targets) = batch.to_device(opts.device);
             let emb = mimic.map(|m| m.train.select(&batch.index_tensor(), opts.device));
-            let pred = model.net.forward_t(&input, true);
+            let pred = opt.network(&model).forward_t(&input, true);
             let l = loss::loss(&pred, &targets, emb.as_ref());
-            adam.zero_grad();
+            opt.zero_grad();
             l.total.backward();
-            adam.step();
+            opt.step();
             progress.step += 1;
             let total = l.total.double_value(&[]);
             if !total.is_finite() {
@@ -278,7 +279,7 @@ pub fn train(
                 && schedule::plateau(&losses, config.lr_patience)
             {
                 progress.lr *= config.lr_decay;
-                adam.lr = progress.lr;
+                opt.adam.lr = progress.lr;
                 losses.clear();
                 tracing::info!(step = s, lr = progress.lr, "learning rate decayed");
             }
@@ -319,7 +320,7 @@ pub fn train(
                 }
             }
             if s.is_multiple_of(config.checkpoint_every) || s == end || progress.stopped {
-                save_last(&run, &model, &adam, &progress, &losses)?;
+                save_last(&run, &model, &opt.adam, &progress, &losses)?;
             }
             bar.set_position(s);
             if progress.stopped {

@@ -1,0 +1,218 @@
+//! Lockstep batches: the same episodes, the same records as one episode
+//! per worker; reproducible; a killed run resumes.
+
+use bench::driver::DriverSpec;
+use bench::lockstep;
+use bench::record::{self, EpisodeRecord, Results};
+use bench::runner::{self, Filter};
+use bench::suite::{Suite, Timeout};
+use bench::video::Videos;
+use sim::driver::{Driver, EpisodeInfo, Observation, PerSlot};
+use sim::expert::Expert;
+use sim::world::Control;
+
+fn specs(suite: &Suite, routes: std::ops::Range<usize>, n: usize) -> Vec<runner::EpisodeSpec> {
+    let filter = Filter {
+        conditions: vec!["Training".into()],
+        tasks: vec!["Empty".into()],
+        routes: Some(routes),
+    };
+    let mut specs = runner::plan(suite, &filter, 1, 0);
+    specs.truncate(n);
+    specs
+}
+
+fn sorted(mut recs: Vec<EpisodeRecord>) -> Vec<EpisodeRecord> {
+    recs.sort_by(|a, b| a.spec.key.cmp(&b.spec.key));
+    recs
+}
+
+/// Runs `specs` in lockstep with one expert per slot into `path`.
+fn expert_lockstep(
+    specs: &[runner::EpisodeSpec],
+    suite: &Suite,
+    path: &std::path::Path,
+    batch: usize,
+) -> usize {
+    let results = Results::open(path).unwrap();
+    let mut driver = PerSlot::new(batch, Expert::default);
+    let t = lockstep::run(
+        specs,
+        suite,
+        &results,
+        2,
+        batch,
+        &mut driver,
+        Videos::None,
+        path.parent().unwrap(),
+        &|_| {},
+    )
+    .unwrap();
+    let ran = record::read(path).unwrap().len() - (results.records.len());
+    assert!(t.frames > 0 || ran == 0);
+    ran
+}
+
+#[test]
+fn lockstep_gives_the_records_of_one_episode_per_worker_and_resumes() {
+    let suite = Suite::named("nocrash").unwrap();
+    let specs = specs(&suite, 3..5, 3);
+    let tmp = tempfile::tempdir().unwrap();
+
+    let alone = tmp.path().join("alone.jsonl");
+    let results = Results::open(&alone).unwrap();
+    let make = || DriverSpec::Expert.build(1);
+    runner::run(
+        &specs,
+        &suite,
+        &results,
+        2,
+        &make,
+        Videos::None,
+        tmp.path(),
+        &|_| {},
+    )
+    .unwrap();
+    let alone = sorted(record::read(&alone).unwrap());
+
+    let batched = tmp.path().join("batched.jsonl");
+    expert_lockstep(&specs, &suite, &batched, 2);
+    let first_bytes = std::fs::read(&batched).unwrap();
+    let first = record::read(&batched).unwrap();
+    assert_eq!(sorted(first.clone()), alone);
+
+    // The same command again writes the same file, line for line.
+    let again = tmp.path().join("again.jsonl");
+    expert_lockstep(&specs, &suite, &again, 2);
+    assert_eq!(std::fs::read(&again).unwrap(), first_bytes);
+
+    // A kill mid-write: the last line cut in half; only that episode runs again.
+    let text = String::from_utf8(first_bytes).unwrap();
+    let cut = text.len() - text.lines().last().unwrap().len() / 2 - 1;
+    std::fs::write(&batched, &text[..cut]).unwrap();
+    assert_eq!(expert_lockstep(&specs, &suite, &batched, 2), 1);
+    assert_eq!(sorted(record::read(&batched).unwrap()), alone);
+    assert_eq!(expert_lockstep(&specs, &suite, &batched, 2), 0);
+}
+
+/// A driver that looks: it steers by the camera's mean colour and keeps
+/// 5 m/s, so every episode's controls depend on its own frames — a frame
+/// given to the wrong slot would change the records.
+#[derive(Default)]
+struct Looking;
+
+impl Driver for Looking {
+    fn reset(&mut self, _: &EpisodeInfo) {}
+
+    fn act(&mut self, obs: &Observation, _: sim::Command) -> Control {
+        let cam = obs.camera.expect("rendered");
+        let mean = cam.rgb.iter().map(|&b| b as f64).sum::<f64>() / cam.rgb.len() as f64;
+        Control {
+            steer: (mean - 110.0) / 400.0,
+            throttle: if obs.speed < 5.0 { 0.6 } else { 0.0 },
+            brake: 0.0,
+        }
+    }
+
+    fn needs_camera(&self) -> bool {
+        true
+    }
+}
+
+/// Short episodes: what is compared is every frame's control, not arrival.
+fn short() -> Suite {
+    let mut suite = Suite::named("nocrash").unwrap();
+    suite.benchmark.timeout = Timeout {
+        seconds_per_km: 0.0,
+        plus_s: 8.0,
+    };
+    suite
+}
+
+#[test]
+fn a_looking_driver_drives_each_episode_the_same_in_a_batch_and_alone() {
+    let suite = short();
+    let specs = specs(&suite, 0..1, 4);
+    let tmp = tempfile::tempdir().unwrap();
+    let alone = tmp.path().join("alone.jsonl");
+    let results = Results::open(&alone).unwrap();
+    let make = || Ok(Box::new(Looking) as Box<dyn Driver>);
+    runner::run(
+        &specs,
+        &suite,
+        &results,
+        2,
+        &make,
+        Videos::None,
+        tmp.path(),
+        &|_| {},
+    )
+    .unwrap();
+    let alone = sorted(record::read(&alone).unwrap());
+    assert_eq!(alone.len(), 4);
+    // Not all alike, or the comparison would prove little.
+    assert!(
+        alone
+            .windows(2)
+            .any(|w| w[0].final_distance_m != w[1].final_distance_m)
+    );
+
+    // All four side by side in a batch of 3 (so one waits for a free slot).
+    let batched = tmp.path().join("batched.jsonl");
+    let results = Results::open(&batched).unwrap();
+    let mut driver = PerSlot::new(3, || Looking);
+    lockstep::run(
+        &specs,
+        &suite,
+        &results,
+        2,
+        3,
+        &mut driver,
+        Videos::None,
+        tmp.path(),
+        &|_| {},
+    )
+    .unwrap();
+    assert_eq!(sorted(record::read(&batched).unwrap()), alone);
+}
+
+/// A tiny untrained mimic network.
+fn tiny_policy() -> agent::policy::Policy {
+    use agent::model::{Backbone, Depth};
+    use agent::train::{NetKind, Profile, TrainConfig};
+    let mut config = TrainConfig::profile(Profile::Cpu, NetKind::SamNm);
+    config.backbone = Backbone {
+        depth: Depth::ResNet18,
+        width: 0.125,
+    };
+    agent::policy::Policy::untrained(config, 7)
+}
+
+#[test]
+fn a_network_in_lockstep_writes_the_same_results_twice() {
+    let suite = short();
+    let specs = specs(&suite, 0..3, 4);
+    let tmp = tempfile::tempdir().unwrap();
+    let run = |name: &str| {
+        let path = tmp.path().join(name);
+        let results = Results::open(&path).unwrap();
+        let mut policy = tiny_policy();
+        let t = lockstep::run(
+            &specs,
+            &suite,
+            &results,
+            2,
+            3,
+            &mut policy,
+            Videos::None,
+            tmp.path(),
+            &|_| {},
+        )
+        .unwrap();
+        assert!(t.frames > 4 * 50, "{t:?}");
+        std::fs::read(&path).unwrap()
+    };
+    let first = run("a.jsonl");
+    assert_eq!(first.iter().filter(|&&b| b == b'\n').count(), 4);
+    assert_eq!(run("b.jsonl"), first);
+}
