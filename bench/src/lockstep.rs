@@ -11,7 +11,8 @@
 //! queue.
 //!
 //! Everything that decides a result is fixed by the plan, never by thread
-//! timing: episodes enter slots in queue order, lowest free slot first,
+//! timing: episodes enter slots in queue order (longest timeout first),
+//! lowest free slot first,
 //! records are appended in slot order, and a slot keeps its row in the
 //! batch, so the same command writes the same `episodes.jsonl`, line for
 //! line.
@@ -236,13 +237,14 @@ pub fn run(
     video_dir: &Path,
     on_done: &(dyn Fn(&EpisodeRecord) + Sync),
 ) -> Result<Timings, RunError> {
-    let queue: Vec<&EpisodeSpec> = specs.iter().filter(|s| !results.has(&s.key)).collect();
+    let mut queue: Vec<&EpisodeSpec> = specs.iter().filter(|s| !results.has(&s.key)).collect();
     let mut total = Timings::default();
     if queue.is_empty() {
         return Ok(total);
     }
     let wall = Instant::now();
     let assets = Assets::load(specs)?;
+    longest_first(&mut queue, suite, &assets)?;
     let batch = batch.clamp(1, queue.len());
     let workers = workers.clamp(1, batch);
     let sh = Shared {
@@ -304,6 +306,26 @@ pub fn run(
     }
     total.wall = wall.elapsed();
     Ok(total)
+}
+
+/// Orders the queue by timeout, longest first (ties in plan order): a
+/// learned driver often drives until its timeout, and the run ends when
+/// its last episode does, so long episodes should not start last, with
+/// the batch nearly empty around them. The order depends on the plan only.
+fn longest_first(
+    queue: &mut [&EpisodeSpec],
+    suite: &Suite,
+    assets: &Assets,
+) -> Result<(), RunError> {
+    let mut timeout = std::collections::BTreeMap::new();
+    for s in queue.iter() {
+        let town = &assets.towns[&s.town];
+        let route = sim::route::plan_spawns(town, s.start, s.goal)
+            .map_err(|e| RunError::Setup(format!("{} {}→{}: {e}", town.name(), s.start, s.goal)))?;
+        timeout.insert(&s.key, suite.benchmark.timeout.seconds(route.length()));
+    }
+    queue.sort_by(|a, b| timeout[&b.key].total_cmp(&timeout[&a.key]));
+    Ok(())
 }
 
 /// One round on every worker at once (the first on this thread).

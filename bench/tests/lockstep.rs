@@ -27,6 +27,20 @@ fn sorted(mut recs: Vec<EpisodeRecord>) -> Vec<EpisodeRecord> {
     recs
 }
 
+/// The records of `specs` run one episode per worker (2 workers) into
+/// `dir`, sorted by key.
+fn alone(
+    specs: &[runner::EpisodeSpec],
+    suite: &Suite,
+    dir: &std::path::Path,
+    make: &(dyn Fn() -> Result<Box<dyn Driver>, String> + Sync),
+) -> Vec<EpisodeRecord> {
+    let path = dir.join("alone.jsonl");
+    let results = Results::open(&path).unwrap();
+    runner::run(specs, suite, &results, 2, make, Videos::None, dir, &|_| {}).unwrap();
+    sorted(record::read(&path).unwrap())
+}
+
 /// Runs `specs` in lockstep with one expert per slot into `path`.
 fn expert_lockstep(
     specs: &[runner::EpisodeSpec],
@@ -59,21 +73,7 @@ fn lockstep_gives_the_records_of_one_episode_per_worker_and_resumes() {
     let specs = specs(&suite, 3..5, 3);
     let tmp = tempfile::tempdir().unwrap();
 
-    let alone = tmp.path().join("alone.jsonl");
-    let results = Results::open(&alone).unwrap();
-    let make = || DriverSpec::Expert.build(1);
-    runner::run(
-        &specs,
-        &suite,
-        &results,
-        2,
-        &make,
-        Videos::None,
-        tmp.path(),
-        &|_| {},
-    )
-    .unwrap();
-    let alone = sorted(record::read(&alone).unwrap());
+    let alone = alone(&specs, &suite, tmp.path(), &|| DriverSpec::Expert.build(1));
 
     let batched = tmp.path().join("batched.jsonl");
     expert_lockstep(&specs, &suite, &batched, 2);
@@ -134,21 +134,9 @@ fn a_looking_driver_drives_each_episode_the_same_in_a_batch_and_alone() {
     let suite = short();
     let specs = specs(&suite, 0..1, 4);
     let tmp = tempfile::tempdir().unwrap();
-    let alone = tmp.path().join("alone.jsonl");
-    let results = Results::open(&alone).unwrap();
-    let make = || Ok(Box::new(Looking) as Box<dyn Driver>);
-    runner::run(
-        &specs,
-        &suite,
-        &results,
-        2,
-        &make,
-        Videos::None,
-        tmp.path(),
-        &|_| {},
-    )
-    .unwrap();
-    let alone = sorted(record::read(&alone).unwrap());
+    let alone = alone(&specs, &suite, tmp.path(), &|| {
+        Ok(Box::new(Looking) as Box<dyn Driver>)
+    });
     assert_eq!(alone.len(), 4);
     // Not all alike, or the comparison would prove little.
     assert!(
