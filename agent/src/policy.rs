@@ -79,69 +79,66 @@ impl Policy {
     /// The raw network output for one observation: the command's branch
     /// (REACH_GOAL drives with the follow-lane branch).
     fn predict(&self, obs: &Observation, command: Command) -> [f64; 3] {
-        self.predict_batch(&[Some((obs, command))])[0]
+        self.predict_batch(&[(obs, command)])[0]
     }
 
-    /// The raw outputs for a batch of observations, one network call; an
-    /// empty entry gets zero inputs (and an output nobody reads), so the
-    /// batch keeps its width and every row its place.
+    /// The raw outputs for a batch of observations, one network call.
     ///
     /// # Panics
     /// When an observation has no camera frame: a learned driver needs one.
-    pub fn predict_batch(&self, frames: &[Option<(&Observation, Command)>]) -> Vec<[f64; 3]> {
-        let n = frames.len();
-        let cams: Vec<Option<&CameraImage>> = frames
+    pub fn predict_batch(&self, frames: &[(&Observation, Command)]) -> Vec<[f64; 3]> {
+        let cams: Vec<&CameraImage> = frames
             .iter()
-            .map(|f| {
-                f.map(|(obs, _)| {
-                    obs.camera
-                        .expect("a learned driver needs the camera (run with rendering on)")
-                })
+            .map(|(obs, _)| {
+                obs.camera
+                    .expect("a learned driver needs the camera (run with rendering on)")
             })
             .collect();
-        let Some(first) = cams.iter().flatten().next() else {
-            return vec![[0.0; 3]; n];
+        let Some(first) = cams.first() else {
+            return Vec::new();
         };
-        let (h, w) = (first.height as usize, first.width as usize);
-        let speeds: Vec<f32> = frames
-            .iter()
-            .map(|f| f.map_or(0.0, |(o, _)| o.speed as f32))
-            .collect();
+        let (n, h, w) = (frames.len() as i64, first.height as i64, first.width as i64);
+        let speeds: Vec<f32> = frames.iter().map(|(o, _)| o.speed as f32).collect();
         let speed = Tensor::from_slice(&speeds).to_device(self.device);
-        let (n64, h64, w64) = (n as i64, h as i64, w as i64);
         let input = match self.model.net.config().arch {
             Arch::Squeeze => {
-                let seg = gather(&cams, h * w, |c| &c.seg);
+                let seg = cams
+                    .iter()
+                    .map(|c| c.seg.as_slice())
+                    .collect::<Vec<_>>()
+                    .concat();
                 let ints: Vec<f32> = frames
                     .iter()
-                    .flat_map(|f| {
-                        f.map_or([0.0; 3], |(o, _)| o.intentions.to_array().map(|x| x as f32))
-                    })
+                    .flat_map(|(o, _)| o.intentions.to_array().map(|x| x as f32))
                     .collect();
                 Input {
                     seg: Some(
                         Tensor::from_slice(&seg)
-                            .view([n64, h64, w64])
+                            .view([n, h, w])
                             .to_device(self.device),
                     ),
                     rgb: None,
                     speed,
                     intentions: Some(
                         Tensor::from_slice(&ints)
-                            .view([n64, 3])
+                            .view([n, 3])
                             .to_device(self.device),
                     ),
                 }
             }
             Arch::Mimic => {
-                let rgb = gather(&cams, h * w * 3, |c| &c.rgb);
+                let rgb = cams
+                    .iter()
+                    .map(|c| c.rgb.as_slice())
+                    .collect::<Vec<_>>()
+                    .concat();
                 Input {
                     seg: None,
                     // Channels last in memory, as the camera writes it: the
                     // convolutions run in that layout without a copy.
                     rgb: Some(
                         Tensor::from_slice(&rgb)
-                            .view([n64, h64, w64, 3])
+                            .view([n, h, w, 3])
                             .permute([0, 3, 1, 2])
                             .to_device(self.device),
                     ),
@@ -162,30 +159,12 @@ impl Policy {
         frames
             .iter()
             .enumerate()
-            .map(|(k, f)| {
-                let branch = f.map_or(0, |(_, c)| branch_of(c).max(0) as usize);
-                let o = (k * 4 + branch) * 3;
+            .map(|(k, (_, c))| {
+                let o = (k * 4 + branch_of(*c).max(0) as usize) * 3;
                 [v[o] as f64, v[o + 1] as f64, v[o + 2] as f64]
             })
             .collect()
     }
-}
-
-/// The bytes `field` picks from every camera frame, one after the other;
-/// zeros of `len` for an empty entry.
-fn gather(
-    cams: &[Option<&CameraImage>],
-    len: usize,
-    field: impl Fn(&CameraImage) -> &Vec<u8>,
-) -> Vec<u8> {
-    let mut out = Vec::with_capacity(cams.len() * len);
-    for c in cams {
-        match c {
-            Some(c) => out.extend_from_slice(field(c)),
-            None => out.resize(out.len() + len, 0),
-        }
-    }
-    out
 }
 
 /// The original's test-time post-processing: a brake below 0.05 is no
@@ -229,9 +208,9 @@ impl BatchDriver for Policy {
     /// order (an empty slot costs nothing; the batch shrinks as a run's
     /// last episodes finish).
     fn act_batch(&mut self, frames: &[Option<(Observation, Command)>]) -> Vec<Control> {
-        let live: Vec<Option<(&Observation, Command)>> = frames
+        let live: Vec<(&Observation, Command)> = frames
             .iter()
-            .filter_map(|f| f.as_ref().map(|(o, c)| Some((o, *c))))
+            .filter_map(|f| f.as_ref().map(|(o, c)| (o, *c)))
             .collect();
         let mut out = self.predict_batch(&live).into_iter();
         frames

@@ -116,7 +116,9 @@ struct Shared<'a> {
     queue: &'a [&'a EpisodeSpec],
     suite: &'a Suite,
     assets: &'a Assets,
-    looks: bool,
+    /// Whether episodes render their cameras: for a driver that looks, or
+    /// for videos.
+    renders: bool,
     videos: Videos,
     video_dir: &'a Path,
 }
@@ -179,7 +181,7 @@ impl Worker {
         let t0 = Instant::now();
         let spec = sh.queue[i];
         let town = sh.assets.towns[&spec.town].clone();
-        if (sh.looks || sh.videos != Videos::None) && !self.scenes.contains_key(&spec.town) {
+        if sh.renders && !self.scenes.contains_key(&spec.town) {
             if self.renderer.is_none() {
                 self.renderer = Some(Renderer::new()?);
             }
@@ -199,12 +201,13 @@ impl Worker {
             return Ok(());
         };
         let t0 = Instant::now();
+        // A renderer exists only when the run renders (see `start`).
         slot.cam = match self.renderer.as_mut() {
-            Some(r) if sh.looks || sh.videos != Videos::None => {
+            Some(r) => {
                 let weather = &sh.assets.weathers[&run.spec.key.weather];
                 Some(r.render(&self.scenes[&run.spec.town], run.ep.world(), weather)?)
             }
-            _ => None,
+            None => None,
         };
         let t1 = Instant::now();
         let obs = run.ep.observe(None);
@@ -251,7 +254,7 @@ pub fn run(
         queue: &queue,
         suite,
         assets: &assets,
-        looks: driver.needs_camera(),
+        renders: driver.needs_camera() || videos != Videos::None,
         videos,
         video_dir,
     };

@@ -188,6 +188,34 @@ impl Running {
             intensity: self.judge.intensity(),
         }
     }
+
+    /// Drives the episode to its end with `driver`, rendering the camera
+    /// when there is one and taping each frame when asked: the loop of the
+    /// one-episode runner and of a replayed video.
+    pub fn drive(
+        &mut self,
+        weather: &Weather,
+        driver: &mut dyn Driver,
+        mut camera: Option<Camera>,
+        mut tape: Option<&mut crate::video::Tape>,
+    ) -> Result<End, RunError> {
+        driver.reset(self.ep.info());
+        loop {
+            let cam = match camera.as_mut() {
+                Some(c) => Some(c.renderer.render(c.scene, self.ep.world(), weather)?),
+                None => None,
+            };
+            let command = self.ep.command();
+            let control = driver.act(&self.ep.observe(cam.as_ref()), command);
+            let end = self.step(control);
+            if let Some(t) = tape.as_mut() {
+                t.frame(&self.ep, cam.as_ref());
+            }
+            if let Some(end) = end {
+                return Ok(end);
+            }
+        }
+    }
 }
 
 /// Drives one episode to its end and judges it.
@@ -197,21 +225,10 @@ pub fn run_episode(
     town: Arc<Town>,
     weather: &Weather,
     driver: &mut dyn Driver,
-    mut camera: Option<Camera>,
+    camera: Option<Camera>,
 ) -> Result<EpisodeRecord, RunError> {
     let mut run = Running::start(spec, suite, town)?;
-    driver.reset(run.ep.info());
-    let end = loop {
-        let cam = match camera.as_mut() {
-            Some(c) => Some(c.renderer.render(c.scene, run.ep.world(), weather)?),
-            None => None,
-        };
-        let command = run.ep.command();
-        let control = driver.act(&run.ep.observe(cam.as_ref()), command);
-        if let Some(end) = run.step(control) {
-            break end;
-        }
-    };
+    let end = run.drive(weather, driver, camera, None)?;
     Ok(run.record(end))
 }
 

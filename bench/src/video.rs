@@ -17,7 +17,7 @@ use sim::weather::Weather;
 
 use crate::judge::End;
 use crate::record::EpisodeRecord;
-use crate::runner::{EpisodeSpec, RunError, Running};
+use crate::runner::{Camera, EpisodeSpec, RunError, Running};
 use crate::suite::Suite;
 
 /// Which episodes get videos.
@@ -223,17 +223,8 @@ pub fn record(
     dir: &Path,
 ) -> Result<Vec<PathBuf>, RunError> {
     let mut run = Running::start(spec, suite, town)?;
-    driver.reset(run.ep.info());
     let mut tape = Tape::default();
-    let end = loop {
-        let cam = renderer.render(scene, run.ep.world(), weather)?;
-        let command = run.ep.command();
-        let control = driver.act(&run.ep.observe(Some(&cam)), command);
-        let end = run.step(control);
-        tape.frame(&run.ep, Some(&cam));
-        if let Some(end) = end {
-            break end;
-        }
-    };
+    let camera = Camera { renderer, scene };
+    let end = run.drive(weather, driver, Some(camera), Some(&mut tape))?;
     tape.write(&run.record(end), &run.ep, dir)
 }

@@ -102,24 +102,24 @@ impl Flat {
             .iter()
             .map(|s| vars[&s.name].shallow_clone())
             .collect();
-        flat.adopt(&owners, &flat.params, &flat.grads);
+        flat.adopt(&owners);
         flat
     }
 
     /// Makes each of `owners` (the variables of `slots`, in order) a view
     /// into `params` with its gradient a view into `grads`, keeping its
-    /// current value.
-    pub fn adopt(&self, owners: &[Tensor], params: &Tensor, grads: &Tensor) {
+    /// current value; the gradients start at zero.
+    pub fn adopt(&self, owners: &[Tensor]) {
         define_grads(owners);
         tch::no_grad(|| {
             for (slot, var) in self.slots.iter().zip(owners) {
-                let mut p = slot.view(params);
+                let mut p = slot.view(&self.params);
                 p.copy_(var);
                 var.shallow_clone().set_data(&p);
-                var.grad().set_data(&slot.view(grads));
+                var.grad().set_data(&slot.view(&self.grads));
             }
         });
-        let _ = grads.shallow_clone().zero_();
+        let _ = self.grads.shallow_clone().zero_();
     }
 }
 

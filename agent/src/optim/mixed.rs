@@ -20,7 +20,7 @@ use std::collections::BTreeMap;
 use tch::{Kind, Tensor};
 
 use super::adam::Adam;
-use super::flat::Flat;
+use super::flat::{Flat, Slot};
 use crate::model::Model;
 
 /// The bfloat16 copy of a master model that training runs.
@@ -28,9 +28,9 @@ use crate::model::Model;
 pub struct Compute {
     /// The copy (its batch-norm tensors shared with the master's).
     pub model: Model,
-    params: Tensor,
-    grads: Tensor,
-    len: i64,
+    /// Its bfloat16 variables (the master's first `low_len` elements) and
+    /// their gradients.
+    low: Flat,
 }
 
 impl Compute {
@@ -40,65 +40,42 @@ impl Compute {
         let model = Model::new(*master.net.config(), master.vs.device(), 0);
         let len = flat.low_len;
         let device = master.vs.device();
-        let params = Tensor::zeros([len], (Kind::BFloat16, device));
-        let grads = Tensor::zeros([len], (Kind::BFloat16, device));
+        let (low_slots, bn_slots): (Vec<Slot>, Vec<Slot>) =
+            flat.slots.iter().cloned().partition(|s| s.offset < len);
         let mine: BTreeMap<String, Tensor> = model.vs.variables().into_iter().collect();
         let theirs: BTreeMap<String, Tensor> = master.vs.variables().into_iter().collect();
         // Buffers (running statistics) and batch-norm parameters: the
         // master's storage, so both networks see one value (set before
         // `adopt`, which keeps a variable's value).
-        let shared: Vec<&String> = mine
-            .keys()
-            .filter(|k| !flat.slots.iter().any(|s| &s.name == *k && s.offset < len))
-            .collect();
         tch::no_grad(|| {
-            for k in &shared {
-                mine[*k].shallow_clone().set_data(&theirs[*k]);
+            for (k, t) in &mine {
+                if !low_slots.iter().any(|s| &s.name == k) {
+                    t.shallow_clone().set_data(&theirs[k]);
+                }
             }
         });
-        let low: Vec<Tensor> = flat
-            .slots
-            .iter()
-            .filter(|s| s.offset < len)
-            .map(|s| mine[&s.name].shallow_clone())
-            .collect();
-        let bn: Vec<Tensor> = flat
-            .slots
-            .iter()
-            .filter(|s| s.offset >= len)
-            .map(|s| mine[&s.name].shallow_clone())
-            .collect();
-        let low_flat = Flat {
-            slots: flat
-                .slots
+        let owners = |slots: &[Slot]| -> Vec<Tensor> {
+            slots
                 .iter()
-                .filter(|s| s.offset < len)
-                .cloned()
-                .collect(),
-            low_len: len,
-            params: params.shallow_clone(),
-            grads: grads.shallow_clone(),
+                .map(|s| mine[&s.name].shallow_clone())
+                .collect()
         };
-        low_flat.adopt(&low, &params, &grads);
+        let low = Flat {
+            params: Tensor::zeros([len], (Kind::BFloat16, device)),
+            grads: Tensor::zeros([len], (Kind::BFloat16, device)),
+            low_len: len,
+            slots: low_slots,
+        };
+        low.adopt(&owners(&low.slots));
         // Batch norm's gradients go straight into the master's buffer.
-        let bn_flat = Flat {
-            slots: flat
-                .slots
-                .iter()
-                .filter(|s| s.offset >= len)
-                .cloned()
-                .collect(),
-            low_len: 0,
+        let bn = Flat {
             params: flat.params.shallow_clone(),
             grads: flat.grads.shallow_clone(),
+            low_len: 0,
+            slots: bn_slots,
         };
-        bn_flat.adopt(&bn, &flat.params, &flat.grads);
-        let mut c = Self {
-            model,
-            params,
-            grads,
-            len,
-        };
+        bn.adopt(&owners(&bn.slots));
+        let mut c = Self { model, low };
         c.pull(adam);
         c
     }
@@ -106,21 +83,25 @@ impl Compute {
     /// Refreshes the bfloat16 weights from the master's (after an update
     /// or a restore).
     pub fn pull(&mut self, adam: &Adam) {
+        let len = self.low.low_len;
         tch::no_grad(|| {
-            self.params.copy_(&adam.flat.params.narrow(0, 0, self.len));
+            self.low.params.copy_(&adam.flat.params.narrow(0, 0, len));
         });
     }
 
     /// Clears the bfloat16 gradients (the master's are cleared by Adam).
     pub fn zero_grad(&mut self) {
-        let _ = self.grads.zero_();
+        let _ = self.low.grads.zero_();
     }
 
     /// Adds nothing and loses nothing: copies the bfloat16 gradients into
     /// the master's fp32 gradients, ready for Adam.
     pub fn push(&self, adam: &mut Adam) {
         tch::no_grad(|| {
-            adam.flat.grads.narrow(0, 0, self.len).copy_(&self.grads);
+            adam.flat
+                .grads
+                .narrow(0, 0, self.low.low_len)
+                .copy_(&self.low.grads);
         });
     }
 }
