@@ -1,6 +1,7 @@
 //! The squeeze network's embeddings of every frame (`P*`, `M*`, `I*`): the
 //! mimic network's targets. They are computed once, in eval mode, with the
-//! squeeze run's best weights, and cached in the squeeze run directory
+//! squeeze run's weights at the checkpoint picked (by default where early
+//! stopping fired, as in the original), and cached in the squeeze run directory
 //! under the dataset's fingerprint, so a changed dataset or a retrained
 //! squeeze network never meets stale targets.
 
@@ -15,7 +16,7 @@ use crate::data::loader::read_batch;
 use crate::data::{Dataset, Needs};
 use crate::loss;
 use crate::model::{Arch, Model};
-use crate::train::RunDir;
+use crate::train::{Pick, RunDir};
 
 /// Embeddings of a dataset's frames, by global index, on the CPU.
 #[derive(Debug)]
@@ -105,24 +106,25 @@ pub fn cache_path(squeeze: &Path, ds: &Dataset, step: u64) -> PathBuf {
         .join(format!("{}-step{step}.ot", ds.fingerprint()))
 }
 
-/// The embeddings of `ds` by the squeeze run in `squeeze`: read from the
-/// cache, or computed and cached.
+/// The embeddings of `ds` by the squeeze run in `squeeze` at checkpoint
+/// `pick`: read from the cache, or computed and cached. The cache is keyed
+/// by the step of the weights, so each checkpoint has its own.
 pub fn cached(
     squeeze: &Path,
+    pick: Pick,
     ds: &Dataset,
     device: Device,
     progress: bool,
 ) -> Result<Embeddings, Error> {
     let run = RunDir(squeeze.to_path_buf());
-    if !run.last().exists() && !run.best().exists() {
+    if run.checkpoint(pick).is_none() {
         return Err(Error::Checkpoint {
             path: squeeze.to_path_buf(),
             what: "no squeeze checkpoint here (train one with `agent train squeeze`)".into(),
         });
     }
-    let (config, model, prog) = run.load_model(device)?;
-    let step = prog.best_step.unwrap_or(prog.step);
-    let path = cache_path(squeeze, ds, step);
+    let (config, model, prog) = run.load_model(device, pick)?;
+    let path = cache_path(squeeze, ds, prog.step);
     if path.exists() {
         let named = Tensor::load_multi(&path).map_err(|e| Error::Checkpoint {
             path: path.clone(),

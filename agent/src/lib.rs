@@ -16,6 +16,7 @@
 //! - [`train`]: the training loop, its profiles, metrics and plots.
 //! - [`embed`]: the squeeze network's embeddings, computed once and cached.
 //! - [`policy`]: a trained network as a [`sim::driver::Driver`].
+//! - [`ship`]: a trained run reduced to its driving weights under `models/`.
 //! - [`bench`]: training-step and inference speed.
 
 pub mod bench;
@@ -26,6 +27,7 @@ pub mod loss;
 pub mod model;
 pub mod optim;
 pub mod policy;
+pub mod ship;
 pub mod train;
 
 use std::path::PathBuf;

@@ -111,3 +111,95 @@ pub fn loss(out: &Output, t: &Targets, mimic: Option<&Embeddings>) -> Loss {
         total,
     }
 }
+
+/// One batch's validation terms, as sums over its frames (so batches of
+/// any size add up to exact means).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ValSums {
+    /// Σ over frames with a branch of the mean |Δ| over steer, throttle
+    /// and brake (unweighted, the original's validation L1).
+    pub control: f64,
+    /// The same per branch (follow, left, right, straight).
+    pub per_branch: [f64; 4],
+    /// Frames per branch.
+    pub frames_per_branch: [u64; 4],
+    /// Σ over frames of `(‖P−P*‖² + ‖M−M*‖² + ‖I−I*‖²) / 3` (0 without
+    /// targets).
+    pub mimic: f64,
+    /// Frames in all.
+    pub frames: u64,
+}
+
+impl ValSums {
+    /// Adds another batch.
+    pub fn add(&mut self, o: &ValSums) {
+        self.control += o.control;
+        self.mimic += o.mimic;
+        self.frames += o.frames;
+        for k in 0..4 {
+            self.per_branch[k] += o.per_branch[k];
+            self.frames_per_branch[k] += o.frames_per_branch[k];
+        }
+    }
+
+    /// The original's validation score: the mean unweighted control L1
+    /// over frames with a command branch, plus `0.067 ·` the mean
+    /// equal-weighted mimic term.
+    pub fn score(&self) -> f64 {
+        self.control_mean() + MIMIC_WEIGHT * self.mimic / self.frames.max(1) as f64
+    }
+
+    /// The control L1 part alone.
+    pub fn control_mean(&self) -> f64 {
+        let n: u64 = self.frames_per_branch.iter().sum();
+        self.control / n.max(1) as f64
+    }
+
+    /// Mean control L1 per branch (`None` for a branch without frames).
+    pub fn per_branch_mean(&self) -> [Option<f64>; 4] {
+        std::array::from_fn(|k| {
+            let n = self.frames_per_branch[k];
+            (n > 0).then(|| self.per_branch[k] / n as f64)
+        })
+    }
+}
+
+/// The validation terms of one batch (`coil_core/validate.py`): unlike the
+/// training loss, no variable, branch or embedding weights.
+pub fn validation(out: &Output, t: &Targets, mimic: Option<&Embeddings>) -> ValSums {
+    let k = out.branches.size()[1];
+    let mask = branch_mask(&t.branch, k).to_kind(Kind::Float);
+    let diff = (&out.branches.to_kind(Kind::Float) - t.controls.to_kind(Kind::Float).unsqueeze(1))
+        .abs()
+        .mean_dim(-1, false, Kind::Float);
+    let per: Vec<f64> = Vec::try_from(
+        (diff * &mask)
+            .sum_dim_intlist(0, false, Kind::Float)
+            .to_kind(Kind::Double),
+    )
+    .expect("doubles");
+    let counts: Vec<f64> = Vec::try_from(
+        mask.sum_dim_intlist(0, false, Kind::Float)
+            .to_kind(Kind::Double),
+    )
+    .expect("doubles");
+    let mut s = ValSums {
+        frames: out.branches.size()[0] as u64,
+        ..Default::default()
+    };
+    for b in 0..(k as usize).min(4) {
+        s.per_branch[b] = per[b];
+        s.frames_per_branch[b] = counts[b].round() as u64;
+    }
+    s.control = s.per_branch.iter().sum();
+    if let Some(e) = mimic {
+        let sq = |a: &Tensor, b: &Tensor| {
+            (a.to_kind(Kind::Float) - b.to_kind(Kind::Float))
+                .square()
+                .sum(Kind::Float)
+                .double_value(&[])
+        };
+        s.mimic = (sq(&out.p, &e.p) + sq(&out.m, &e.m) + sq(&out.i, &e.i)) / 3.0;
+    }
+    s
+}

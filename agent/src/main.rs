@@ -7,7 +7,7 @@ use agent::bench::{self, Precision};
 use agent::data::Dataset;
 use agent::embed;
 use agent::model::Arch;
-use agent::train::{self, MimicTargets, NetKind, Options, Profile, TrainConfig};
+use agent::train::{self, MimicTargets, NetKind, Options, Pick, Profile, TrainConfig};
 use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand};
 
@@ -42,6 +42,26 @@ enum Cmd {
         /// Hours of it (default: the squeeze run's).
         #[arg(long)]
         hours: Option<f64>,
+        /// Which squeeze checkpoint: stale (where early stopping fired, the
+        /// original's choice), best or last.
+        #[arg(long, value_enum, default_value = "stale")]
+        checkpoint: Pick,
+    },
+    /// Ship a trained run's driving weights (no optimizer state) with its
+    /// settings and provenance, e.g. to models/NAME for `bench --driver NAME`.
+    Ship {
+        /// The run directory.
+        run: PathBuf,
+        /// Where to write (e.g. models/squeeze-cpu).
+        #[arg(long)]
+        out: PathBuf,
+        /// Which checkpoint: stale (where early stopping fired), best or last.
+        #[arg(long, value_enum, default_value = "stale")]
+        checkpoint: Pick,
+        /// A fact for the provenance record (repeatable): a command, the
+        /// data, the wall time.
+        #[arg(long)]
+        note: Vec<String>,
     },
     /// Time training steps and batch-1 inference.
     Bench {
@@ -86,6 +106,10 @@ struct TrainArgs {
     /// The squeeze run whose embeddings the mimic network imitates.
     #[arg(long)]
     squeeze: Option<PathBuf>,
+    /// Which of its checkpoints gives the embeddings: stale (where early
+    /// stopping fired, the original's choice), best or last.
+    #[arg(long, value_enum, default_value = "stale")]
+    squeeze_checkpoint: Pick,
     /// paper (ResNet34, batch 120) or cpu (small, for this machine).
     #[arg(long, value_enum, default_value = "paper")]
     profile: Profile,
@@ -137,11 +161,12 @@ fn main() -> Result<()> {
             squeeze,
             data,
             hours,
+            checkpoint,
         } => {
             let run = train::RunDir(squeeze.clone());
             let cfg = run.read_config().context("reading the squeeze run")?;
             let ds = Dataset::open(&data, hours.or(cfg.hours))?;
-            let e = embed::cached(&squeeze, &ds, device, true)?;
+            let e = embed::cached(&squeeze, checkpoint, &ds, device, true)?;
             println!(
                 "{} frames ({:.2} h) embedded: {}",
                 e.len(),
@@ -150,6 +175,24 @@ fn main() -> Result<()> {
                     .parent()
                     .unwrap()
                     .display()
+            );
+            Ok(())
+        }
+        Cmd::Ship {
+            run,
+            out,
+            checkpoint,
+            note,
+        } => {
+            let p = agent::ship::ship(&run, checkpoint, &out, &note)?;
+            println!(
+                "{}: {} checkpoint of {} (step {}{}) shipped",
+                out.display(),
+                p.checkpoint,
+                p.run,
+                p.step,
+                p.validation
+                    .map_or(String::new(), |v| format!(", validation {v:.4}"))
             );
             Ok(())
         }
@@ -203,10 +246,10 @@ fn train_cmd(a: TrainArgs, device: tch::Device) -> Result<()> {
     );
     let mimic = match (cfg.net, &a.squeeze) {
         (NetKind::Mimic, Some(sq)) => Some(MimicTargets {
-            train: embed::cached(sq, &data, device, true)?,
+            train: embed::cached(sq, a.squeeze_checkpoint, &data, device, true)?,
             val: val
                 .as_ref()
-                .map(|v| embed::cached(sq, v, device, true))
+                .map(|v| embed::cached(sq, a.squeeze_checkpoint, v, device, true))
                 .transpose()?,
         }),
         (NetKind::Mimic, None) => {

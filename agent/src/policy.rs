@@ -13,7 +13,7 @@ use tch::{Device, Kind, Tensor};
 use crate::Error;
 use crate::data::branch_of;
 use crate::model::{Arch, Input, Model};
-use crate::train::{RunDir, TrainConfig};
+use crate::train::{Pick, RunDir, TrainConfig};
 
 /// A network driving.
 #[derive(Debug)]
@@ -24,18 +24,18 @@ pub struct Policy {
 }
 
 impl Policy {
-    /// Loads the run in `dir` (its best weights).
-    pub fn load(dir: &Path, device: Device) -> Result<Self, Error> {
-        let (config, model, _) = RunDir(dir.to_path_buf()).load_model(device)?;
+    /// Loads the run in `dir` at the checkpoint `pick` names.
+    pub fn load(dir: &Path, device: Device, pick: Pick) -> Result<Self, Error> {
+        let (config, model, _) = RunDir(dir.to_path_buf()).load_model(device, pick)?;
         Ok(Self::from_model(model, config, device))
     }
 
     /// Loads the run in `dir` for driving: on the first GPU when there is
     /// one, else on the CPU with `threads` libtorch threads (benchmark
     /// workers run one policy each, so one thread per worker).
-    pub fn load_for_driving(dir: &Path, threads: i32) -> Result<Self, Error> {
+    pub fn load_for_driving(dir: &Path, pick: Pick, threads: i32) -> Result<Self, Error> {
         tch::set_num_threads(threads);
-        Self::load(dir, Device::cuda_if_available())
+        Self::load(dir, Device::cuda_if_available(), pick)
     }
 
     /// An untrained network of `config`'s shape on the CPU, its weights

@@ -5,7 +5,7 @@ mod common;
 
 use agent::data::Dataset;
 use agent::policy::{Policy, post_process};
-use agent::train::{self, NetKind, Options, RunDir, metrics};
+use agent::train::{self, NetKind, Options, Pick, RunDir, metrics};
 use common::{one_thread, tiny_config};
 use sim::collect::{CollectConfig, Split, collect};
 use sim::driver::Driver;
@@ -58,7 +58,7 @@ fn a_tiny_squeeze_network_learns_on_collected_frames_and_drives() {
 
     // The trained network drives a few frames in the simulator, from the
     // ground-truth segmentation and the intentions.
-    let mut policy = Policy::load(&run, Device::Cpu).unwrap();
+    let mut policy = Policy::load(&run, Device::Cpu, Pick::Stale).unwrap();
     let town = Arc::new(Town::load(sim::assets::town_path("Town01")).unwrap());
     let weather = Weather::load_id(&sim::assets::data_root().join("weathers"), 1).unwrap();
     let mut renderer = Renderer::new().unwrap();

@@ -8,7 +8,7 @@ mod common;
 use std::path::Path;
 
 use agent::data::Dataset;
-use agent::train::{self, NetKind, Options, RunDir, metrics};
+use agent::train::{self, NetKind, Options, Pick, RunDir, metrics};
 use common::{one_thread, tiny_config};
 use tch::Device;
 
@@ -21,7 +21,9 @@ fn opts(stop_after: Option<u64>) -> Options {
 }
 
 fn weights(run: &Path) -> Vec<(String, tch::Tensor)> {
-    let (_, model, _) = RunDir(run.to_path_buf()).load_model(Device::Cpu).unwrap();
+    let (_, model, _) = RunDir(run.to_path_buf())
+        .load_model(Device::Cpu, Pick::Stale)
+        .unwrap();
     let mut v: Vec<_> = model.vs.variables().into_iter().collect();
     v.sort_by(|a, b| a.0.cmp(&b.0));
     v

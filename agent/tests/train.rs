@@ -8,7 +8,7 @@ use std::path::Path;
 
 use agent::data::Dataset;
 use agent::embed;
-use agent::train::{self, MimicTargets, NetKind, Options, RunDir, metrics};
+use agent::train::{self, MimicTargets, NetKind, Options, Pick, RunDir, metrics};
 use common::{one_thread, tiny_config};
 use tch::{Device, Kind};
 
@@ -40,8 +40,12 @@ fn checkpoint_round_trip_keeps_outputs_and_refuses_other_networks() {
         &opts(None),
     )
     .unwrap();
-    let (cfg, a, p) = RunDir(run.clone()).load_model(Device::Cpu).unwrap();
-    let (_, b, _) = RunDir(run.clone()).load_model(Device::Cpu).unwrap();
+    let (cfg, a, p) = RunDir(run.clone())
+        .load_model(Device::Cpu, Pick::Stale)
+        .unwrap();
+    let (_, b, _) = RunDir(run.clone())
+        .load_model(Device::Cpu, Pick::Stale)
+        .unwrap();
     assert_eq!(p.step, 3);
     let input = agent::bench::random_input(cfg.net.arch(), 2, Device::Cpu);
     let (oa, ob) = (
@@ -90,16 +94,18 @@ fn the_mimic_network_trains_against_cached_squeeze_embeddings() {
         &opts(None),
     )
     .unwrap();
-    let e = embed::cached(&sq, &ds, Device::Cpu, false).unwrap();
+    let e = embed::cached(&sq, Pick::Stale, &ds, Device::Cpu, false).unwrap();
     assert_eq!(e.len(), ds.len());
     assert_eq!(e.p.size(), [ds.len() as i64, 512]);
     let cache = embed::cache_path(&sq, &ds, 4);
     assert!(cache.exists(), "{}", cache.display());
     // Read back from the cache: the same numbers.
-    let again = embed::cached(&sq, &ds, Device::Cpu, false).unwrap();
+    let again = embed::cached(&sq, Pick::Stale, &ds, Device::Cpu, false).unwrap();
     assert!(again.p.equal(&e.p) && again.i.equal(&e.i));
     // The targets of the squeeze network's own frames match its forward.
-    let (_, model, _) = RunDir(sq.clone()).load_model(Device::Cpu).unwrap();
+    let (_, model, _) = RunDir(sq.clone())
+        .load_model(Device::Cpu, Pick::Stale)
+        .unwrap();
     let mut readers = ds.readers().unwrap();
     let needs = agent::data::Needs {
         seg: true,
@@ -154,7 +160,7 @@ fn the_mimic_network_trains_against_cached_squeeze_embeddings() {
 }
 
 #[test]
-fn validation_keeps_the_best_weights_and_stops_early() {
+fn validation_keeps_the_best_and_the_stale_weights_and_stops_early() {
     one_thread();
     let tmp = tempfile::tempdir().unwrap();
     let ds = synthetic(&tmp.path().join("data"));
@@ -179,11 +185,17 @@ fn validation_keeps_the_best_weights_and_stops_early() {
         .collect();
     let min = vals.iter().map(|v| v.1).fold(f64::INFINITY, f64::min);
     assert_eq!(best, min);
-    let (_, _, p) = RunDir(run).load_model(Device::Cpu).unwrap();
+    let dir = RunDir(run);
+    let (_, _, p) = dir.load_model(Device::Cpu, Pick::Best).unwrap();
     assert_eq!(
         p.step, best_step,
         "best.ckpt holds the best validation's weights"
     );
+    // The default is where early stopping fired: the last validation.
+    let (_, _, p) = dir.load_model(Device::Cpu, Pick::Stale).unwrap();
+    assert_eq!(p.step, s.steps, "stale.ckpt holds the stopping round's");
+    assert_eq!(Some(p.step), vals.last().map(|v| v.0));
+    assert!(dir.stale().exists());
 }
 
 #[test]
@@ -227,4 +239,39 @@ fn hours_limit_takes_whole_episodes_in_order() {
     let (input, t) = b.to_device(Device::Cpu);
     assert_eq!(input.rgb.unwrap().size(), [2, 3, 88, 200]);
     assert_eq!(t.branch.kind(), Kind::Int64);
+}
+
+#[test]
+fn a_shipped_network_is_the_run_without_its_optimizer() {
+    one_thread();
+    let tmp = tempfile::tempdir().unwrap();
+    let ds = synthetic(&tmp.path().join("data"));
+    let val = synthetic(&tmp.path().join("val"));
+    let mut cfg = tiny_config(NetKind::Squeeze, 4, 6);
+    cfg.val_every = 3;
+    cfg.val_frames = 8;
+    let run = tmp.path().join("run");
+    train::train(&cfg, &ds, Some(&val), None, &run, &opts(None)).unwrap();
+    let out = tmp.path().join("models").join("squeeze-tiny");
+    let p = agent::ship::ship(&run, Pick::Best, &out, &["a note".into()]).unwrap();
+    assert_eq!(p.checkpoint, Pick::Best);
+    assert!(p.validation.is_some() && p.validations.len() == 2);
+    assert_eq!(p.notes, ["a note"]);
+    // Weights only: smaller than the run's last checkpoint (Adam's moments).
+    let size = |f: &Path| std::fs::metadata(f).unwrap().len();
+    let shipped = RunDir(out.clone());
+    assert!(size(&shipped.stale()) * 2 < size(&RunDir(run.clone()).last()));
+    // It loads as a run and gives the same outputs as the checkpoint shipped.
+    let (_, a, pa) = RunDir(run).load_model(Device::Cpu, Pick::Best).unwrap();
+    let (_, b, pb) = shipped.load_model(Device::Cpu, Pick::Stale).unwrap();
+    assert_eq!(pa.step, pb.step);
+    let input = agent::bench::random_input(cfg.net.arch(), 2, Device::Cpu);
+    assert!(
+        a.net
+            .forward_t(&input, false)
+            .branches
+            .equal(&b.net.forward_t(&input, false).branches)
+    );
+    let text = std::fs::read_to_string(out.join("provenance.ron")).unwrap();
+    assert!(text.contains("a note"), "{text}");
 }

@@ -1,9 +1,12 @@
 //! Which driver a benchmark runs: `expert`, or a trained run directory
 //! (`squeeze:PATH`, `mimic:PATH`, `sam-nm:PATH`, or `net:PATH` for any run
-//! the agent crate can load).
+//! the agent crate can load), optionally with the checkpoint to drive
+//! (`squeeze:PATH@best`; the default is where early stopping fired, as in
+//! the original).
 
 use std::path::PathBuf;
 
+use agent::train::Pick;
 use sim::driver::{BatchDriver, Driver, PerSlot};
 use sim::expert::Expert;
 
@@ -16,10 +19,22 @@ pub enum DriverSpec {
     Network {
         /// `squeeze`, `mimic`, `sam-nm` or `net`.
         kind: String,
-        /// Run directory (config.ron + best.ckpt).
+        /// Run directory (config.ron and its checkpoints).
         path: PathBuf,
+        /// Which checkpoint drives.
+        pick: Pick,
+        /// The name results are filed under, for a shipped network.
+        shipped: Option<String>,
     },
 }
+
+/// The shipped networks the benchmark drives by name: (name, kind, folder
+/// under `models/`).
+pub const SHIPPED: [(&str, &str, &str); 3] = [
+    ("squeeze", "squeeze", "squeeze-cpu"),
+    ("sam", "mimic", "sam-cpu"),
+    ("sam-nm", "sam-nm", "sam-nm-cpu"),
+];
 
 impl std::str::FromStr for DriverSpec {
     type Err = String;
@@ -28,26 +43,47 @@ impl std::str::FromStr for DriverSpec {
         if s == "expert" {
             return Ok(Self::Expert);
         }
+        if let Some((name, kind, folder)) = SHIPPED.iter().find(|x| x.0 == s) {
+            return Ok(Self::Network {
+                kind: kind.to_string(),
+                path: agent::ship::shipped_dir(folder),
+                pick: Pick::Stale,
+                shipped: Some(name.to_string()),
+            });
+        }
         match s.split_once(':') {
-            Some((kind @ ("squeeze" | "mimic" | "sam-nm" | "net"), path)) if !path.is_empty() => {
+            Some((kind @ ("squeeze" | "mimic" | "sam-nm" | "net"), rest)) if !rest.is_empty() => {
+                let (path, pick) = match rest.rsplit_once('@') {
+                    Some((p, k)) if !p.is_empty() => (p, k.parse::<Pick>()?),
+                    _ => (rest, Pick::Stale),
+                };
                 Ok(Self::Network {
                     kind: kind.to_string(),
                     path: PathBuf::from(path),
+                    pick,
+                    shipped: None,
                 })
             }
             _ => Err(format!(
-                "unknown driver '{s}': expected expert, squeeze:RUN_DIR, mimic:RUN_DIR, sam-nm:RUN_DIR or net:RUN_DIR"
+                "unknown driver '{s}': expected expert, a shipped network (squeeze, sam, sam-nm), squeeze:RUN_DIR, mimic:RUN_DIR, sam-nm:RUN_DIR or net:RUN_DIR (optionally @stale, @best or @last)"
             )),
         }
     }
 }
 
 impl DriverSpec {
-    /// The name results are filed under: `expert`, or `<kind>-<run dir name>`.
+    /// The name results are filed under: `expert`, or `<kind>-<run dir
+    /// name>` (with `-best` / `-last` for those checkpoints).
     pub fn name(&self) -> String {
         match self {
             Self::Expert => "expert".into(),
-            Self::Network { kind, path } => {
+            Self::Network {
+                shipped: Some(name),
+                ..
+            } => name.clone(),
+            Self::Network {
+                kind, path, pick, ..
+            } => {
                 let dir = path
                     .file_name()
                     .map(|n| n.to_string_lossy().into_owned())
@@ -62,7 +98,10 @@ impl DriverSpec {
                         }
                     })
                     .collect();
-                format!("{kind}-{clean}")
+                match pick {
+                    Pick::Stale => format!("{kind}-{clean}"),
+                    other => format!("{kind}-{clean}-{other}"),
+                }
             }
         }
     }
@@ -70,7 +109,22 @@ impl DriverSpec {
     /// Checks a network driver's run before any episode starts, so a wrong
     /// path fails at once with its name.
     pub fn check(&self) -> Result<(), String> {
-        if let Self::Network { kind, path } = self {
+        if let Self::Network {
+            kind,
+            path,
+            pick,
+            shipped,
+        } = self
+        {
+            if let Some(name) = shipped
+                && !path.join("config.ron").exists()
+            {
+                return Err(format!(
+                    "the shipped network '{name}' is not in this checkout ({} is missing); \
+                     scripts/reproduce trains it, or drive your own run with {kind}:RUN_DIR",
+                    path.display()
+                ));
+            }
             let run = agent::train::RunDir(path.clone());
             let cfg = run.read_config().map_err(|e| e.to_string())?;
             let arch_ok = match kind.as_str() {
@@ -85,9 +139,9 @@ impl DriverSpec {
                     cfg.net
                 ));
             }
-            if !run.best().exists() && !run.last().exists() {
+            if run.checkpoint(*pick).is_none() {
                 return Err(format!(
-                    "{}: no checkpoint (best.ckpt or last.ckpt)",
+                    "{}: no checkpoint (stale.ckpt, best.ckpt or last.ckpt)",
                     path.display()
                 ));
             }
@@ -99,9 +153,11 @@ impl DriverSpec {
     pub fn build(&self, threads: i32) -> Result<Box<dyn Driver>, String> {
         match self {
             Self::Expert => Ok(Box::new(Expert::default())),
-            Self::Network { path, .. } => agent::policy::Policy::load_for_driving(path, threads)
-                .map(|p| Box::new(p) as Box<dyn Driver>)
-                .map_err(|e| e.to_string()),
+            Self::Network { path, pick, .. } => {
+                agent::policy::Policy::load_for_driving(path, *pick, threads)
+                    .map(|p| Box::new(p) as Box<dyn Driver>)
+                    .map_err(|e| e.to_string())
+            }
         }
     }
 
@@ -116,10 +172,12 @@ impl DriverSpec {
     ) -> Result<Box<dyn BatchDriver>, String> {
         match self {
             Self::Expert => Ok(Box::new(PerSlot::new(slots, Expert::default))),
-            Self::Network { path, .. } => agent::policy::Policy::load_for_driving(path, threads)
-                .map(|p| if bf16 { p.into_bf16() } else { p })
-                .map(|p| Box::new(p) as Box<dyn BatchDriver>)
-                .map_err(|e| e.to_string()),
+            Self::Network { path, pick, .. } => {
+                agent::policy::Policy::load_for_driving(path, *pick, threads)
+                    .map(|p| if bf16 { p.into_bf16() } else { p })
+                    .map(|p| Box::new(p) as Box<dyn BatchDriver>)
+                    .map_err(|e| e.to_string())
+            }
         }
     }
 

@@ -8,6 +8,8 @@
 //! frame adds more than 2 N·s (vehicles, other) or 1.5 N·s (pedestrians),
 //! i.e. practically any real contact, as in CARLA.
 
+use std::collections::VecDeque;
+
 use glam::DVec2;
 use serde::{Deserialize, Serialize};
 use sim::world::{Collisions, LightState, Measurements};
@@ -26,6 +28,14 @@ pub const MIN_RECORD_SPEED: f64 = 1.0 / 3.6;
 pub const LIGHT_DEBOUNCE: u32 = 20;
 /// The light must be nearer than this to the ego, m.
 pub const LIGHT_RANGE_M: f64 = 6.0;
+/// At the frame a crossing is registered the point 3 m ahead of the car's
+/// centre is in the junction, so the stop line is at most this far ahead
+/// of the centre, m (and at most 3 m less half the car's length ahead of
+/// its front bumper).
+pub const LINE_AHEAD_M: f64 = 3.0;
+/// Frames of history kept to find when a light turned yellow: the whole
+/// yellow phase (3 s) and a little more.
+const HISTORY: usize = 35;
 
 /// What a collision was with.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -70,6 +80,11 @@ pub struct Counts {
     /// Of those, on yellow.
     #[serde(default)]
     pub yellow_lights: u32,
+    /// Of the yellows, those the car could not have avoided: when the light
+    /// turned yellow the car was already inside its full-brake stopping
+    /// distance of the stop line.
+    #[serde(default)]
+    pub unavoidable_yellows: u32,
     /// Green light crossings.
     pub green_lights: u32,
     /// Opposite-lane infractions (the share rose by > 0.4 within 10 frames).
@@ -101,6 +116,8 @@ pub struct Judge {
     last: Option<DVec2>,
     initial_m: Option<f64>,
     final_m: f64,
+    /// The last frames' (metres driven, speed, light states), newest last.
+    history: VecDeque<(f64, f64, Vec<LightState>)>,
 }
 
 /// Counts the frames i where `x[i] − x[i − skip] > threshold`, skipping
@@ -166,6 +183,7 @@ impl Judge {
             last: None,
             initial_m: None,
             final_m: f64::NAN,
+            history: VecDeque::with_capacity(HISTORY + 1),
         }
     }
 
@@ -179,6 +197,11 @@ impl Judge {
             self.driven_m += p.distance(ego.pos);
         }
         self.last = Some(ego.pos);
+        if self.history.len() == HISTORY {
+            self.history.pop_front();
+        }
+        self.history
+            .push_back((self.driven_m, ego.speed, m.lights.clone()));
         self.offroad.push(ego.offroad);
         self.otherlane.push(ego.otherlane);
         // Lights. CARLA counts at the first frame in the zone; a car that
@@ -197,7 +220,10 @@ impl Judge {
             let state = m.lights.get(id).copied().unwrap_or(LightState::Green);
             if state != LightState::Green {
                 self.counts.red_lights += 1;
-                self.counts.yellow_lights += u32::from(state == LightState::Yellow);
+                if state == LightState::Yellow {
+                    self.counts.yellow_lights += 1;
+                    self.counts.unavoidable_yellows += u32::from(self.yellow_unavoidable(id));
+                }
             } else {
                 self.counts.green_lights += 1;
             }
@@ -243,6 +269,24 @@ impl Judge {
             }
         }
         None
+    }
+
+    /// Whether light `id`, yellow now, turned yellow when the car was
+    /// already too close to stop at full brake: the room its front bumper
+    /// had to the stop line then (driven since, plus at most
+    /// [`LINE_AHEAD_M`] less half the car's length) was shorter than its
+    /// stopping distance at that frame's speed — one frame to react, then
+    /// full brake with the resistances at half that speed.
+    fn yellow_unavoidable(&self, id: usize) -> bool {
+        let yellow = |h: &(f64, f64, Vec<LightState>)| h.2.get(id) == Some(&LightState::Yellow);
+        let Some(onset) = self.history.iter().rev().take_while(|h| yellow(h)).last() else {
+            return false;
+        };
+        let spec = sim::world::CarSpec::default();
+        let room = self.driven_m - onset.0 + LINE_AHEAD_M - spec.size.0 / 2.0;
+        let v = onset.1;
+        let stopping = v * sim::world::FRAME_DT + v * v / (2.0 * spec.max_decel(v / 2.0));
+        stopping > room
     }
 
     /// The infraction counts so far.

@@ -56,7 +56,9 @@ enum DrivePrecision {
 
 #[derive(Args, Clone)]
 struct RunArgs {
-    /// expert, squeeze:RUN_DIR, mimic:RUN_DIR, sam-nm:RUN_DIR or net:RUN_DIR.
+    /// expert; a shipped network (squeeze, sam, sam-nm: models/*-cpu); or
+    /// your own run, squeeze:RUN_DIR, mimic:RUN_DIR, sam-nm:RUN_DIR or
+    /// net:RUN_DIR, with @stale (default), @best or @last for the checkpoint.
     #[arg(long, default_value = "expert")]
     driver: DriverSpec,
     /// Repetitions, each with its own traffic seeds (the paper: 3).

@@ -288,7 +288,7 @@ pub fn km_per_infraction(recs: &[EpisodeRecord]) -> Vec<(&'static str, f64, u64)
     let collided = |r: &EpisodeRecord, k: crate::judge::Class| {
         u32::from(matches!(r.end, crate::judge::End::Collision(c) if c == k))
     };
-    let items: [(&str, u64); 6] = [
+    let items: [(&str, u64); 8] = [
         (
             "vehicle collision",
             sum(&|r| {
@@ -314,6 +314,11 @@ pub fn km_per_infraction(recs: &[EpisodeRecord]) -> Vec<(&'static str, f64, u64)
             }),
         ),
         ("red light", sum(&|r| r.counts.red_lights)),
+        ("  of which on yellow", sum(&|r| r.counts.yellow_lights)),
+        (
+            "  of which unavoidable (yellow inside the braking distance)",
+            sum(&|r| r.counts.unavoidable_yellows),
+        ),
         ("opposite lane", sum(&|r| r.counts.otherlane)),
         ("off road", sum(&|r| r.counts.offroad)),
     ];

@@ -170,6 +170,38 @@ fn red_green_and_yellow_crossings_counted_once() {
     assert_eq!(j.counts().yellow_lights, 1);
 }
 
+/// A car at 10 m/s (1 m per frame) driving through a junction whose light
+/// turns yellow at frame `from` of the 30 (the crossing is registered at
+/// frame 21 or 22, ≤ 3 m before the line): (yellow, unavoidable) counts.
+fn yellow_from(from: usize) -> (u32, u32) {
+    let town = town01();
+    let id = before_light(&town, 4.0).0;
+    let mut frames = light_frames(LightState::Green, 4.0);
+    for m in &mut frames[from..] {
+        m.lights[id] = LightState::Yellow;
+    }
+    let mut j = Judge::new(rules(), FAR);
+    for m in &frames {
+        j.frame(&town, m);
+    }
+    (j.counts().yellow_lights, j.counts().unavoidable_yellows)
+}
+
+#[test]
+fn a_yellow_that_turned_inside_the_braking_distance_is_unavoidable() {
+    // At 10 m/s the car needs 1 m (a frame to react) + 100 / (2 · 5.8) ≈
+    // 9.6 m to stop. At the crossing frame its front is ≤ 0.75 m before
+    // the line. Yellow 17 m before the crossing: it could have stopped.
+    assert_eq!(yellow_from(5), (1, 0));
+    // Yellow 2–3 m before the crossing: it could not.
+    assert_eq!(yellow_from(19), (1, 1));
+    // The onsets that were unavoidable: those less than ≈ 9.6 − 0.75 m
+    // before the crossing frame, 8 to 10 of them (the crossing frame is
+    // the first with the centre under 3 m from the junction).
+    let unavoidable = (0..30).filter(|&k| yellow_from(k) == (1, 1)).count();
+    assert!((8..=10).contains(&unavoidable), "{unavoidable}");
+}
+
 #[test]
 fn the_crossing_zone_is_3_to_5_m_before_the_junction() {
     let town = town01();

@@ -234,4 +234,21 @@ fn driver_names_parse_and_bad_ones_are_explained() {
     let missing: DriverSpec = "squeeze:/nowhere/run".parse().unwrap();
     let e = missing.check().unwrap_err();
     assert!(e.contains("/nowhere/run"), "{e}");
+    // The checkpoint: where early stopping fired unless told otherwise.
+    let best: DriverSpec = "squeeze:runs/sq@best".parse().unwrap();
+    assert_eq!(best.name(), "squeeze-sq-best");
+    let stale: DriverSpec = "squeeze:runs/sq".parse().unwrap();
+    assert_eq!(stale.name(), "squeeze-sq");
+    let e = "squeeze:runs/sq@newest".parse::<DriverSpec>().unwrap_err();
+    assert!(e.contains("stale, best or last"), "{e}");
+    // Shipped networks by name, filed under that name.
+    let sam: DriverSpec = "sam".parse().unwrap();
+    assert_eq!(sam.name(), "sam");
+    match &sam {
+        DriverSpec::Network { path, kind, .. } => {
+            assert!(path.ends_with("models/sam-cpu"), "{}", path.display());
+            assert_eq!(kind, "mimic");
+        }
+        DriverSpec::Expert => panic!("sam is a network"),
+    }
 }

@@ -96,17 +96,86 @@ fn green_light_and_other_approaches_do_not_stop() {
 }
 
 #[test]
-fn yellow_too_close_to_stop_is_driven_through() {
+fn yellow_is_a_stop_like_red_however_close() {
     let t = common::town01();
     let mut w = common::empty_world(&t);
-    let (light, lane, s, route) = lit_approach(&t, 8.0);
-    w.hold_light(light, Some(LightState::Yellow));
-    // At 10 m/s the car needs 14 m at 3.5 m/s²: go.
+    for back in [20.0, 8.0] {
+        let (light, lane, s, route) = lit_approach(&t, back);
+        // Fast (10 m/s, inside the braking distance at 8 m) or standing:
+        // the original's light intention is the same for yellow and red.
+        for speed in [10.0, 0.0] {
+            common::start_on(&mut w, lane, s, speed);
+            w.hold_light(light, Some(LightState::Red));
+            let red = intent(&w, &route).traffic_light;
+            w.hold_light(light, Some(LightState::Yellow));
+            let yellow = intent(&w, &route).traffic_light;
+            assert!(yellow < 1.0, "back {back}, speed {speed}: {yellow}");
+            assert_eq!(yellow, red, "back {back}, speed {speed}");
+        }
+    }
+}
+
+#[test]
+fn expert_brakes_fully_for_a_yellow_at_speed() {
+    let t = common::town01();
+    let mut w = common::empty_world(&t);
+    let (light, lane, s, route) = lit_approach(&t, 14.0);
     common::start_on(&mut w, lane, s, 10.0);
-    assert_eq!(intent(&w, &route).traffic_light, 1.0);
-    // Standing still it stops.
-    common::start_on(&mut w, lane, s, 0.0);
-    assert!(intent(&w, &route).traffic_light < 1.0);
+    w.hold_light(light, Some(LightState::Yellow));
+    let e = w.measurements().ego.unwrap();
+    let progress = route.line.project(e.pos).s;
+    let wp = waypoints(&w, &route, progress);
+    let obs = sim::driver::Observation {
+        speed: e.speed,
+        camera: None,
+        intentions: intentions(&w, &route, progress, &wp),
+        waypoints: wp,
+        world: &w,
+    };
+    let c = Expert::default().act(&obs, route.command_at(progress));
+    assert_eq!((c.throttle, c.brake), (0.0, 1.0), "{c:?}");
+}
+
+/// Drives the expert for `frames` from `back` m before the line at
+/// `speed`, the light held at `state`; the front bumper's final gap to the
+/// stop line (negative: past it) and the final speed.
+fn drive_up_to(back: f64, speed: f64, state: LightState, frames: usize) -> (f64, f64) {
+    let t = common::town01();
+    let mut w = common::empty_world(&t);
+    let (light, lane, s, route) = lit_approach(&t, back);
+    common::start_on(&mut w, lane, s, speed);
+    w.hold_light(light, Some(state));
+    let mut expert = Expert::default();
+    for _ in 0..frames {
+        let e = w.measurements().ego.unwrap();
+        let progress = route.line.project(e.pos).s;
+        let wp = waypoints(&w, &route, progress);
+        let obs = sim::driver::Observation {
+            speed: e.speed,
+            camera: None,
+            intentions: intentions(&w, &route, progress, &wp),
+            waypoints: wp,
+            world: &w,
+        };
+        let c = expert.act(&obs, route.command_at(progress));
+        w.step(c);
+    }
+    let e = w.measurements().ego.unwrap();
+    let progress = route.line.project(e.pos).s;
+    (route.crossings[0].0 - (progress + 2.25), e.speed)
+}
+
+#[test]
+fn expert_stops_for_a_yellow_it_can_stop_for() {
+    // 14 m before the line at 36 km/h: full braking stops in ≈ 8.5 m.
+    let (gap, speed) = drive_up_to(14.0 + 2.25, 10.0, LightState::Yellow, 80);
+    assert!(
+        speed < 0.05 && gap > 0.0,
+        "gap {gap:.2} m, speed {speed:.2}"
+    );
+    // 4 m before it at 36 km/h it cannot: it brakes, and is past the line.
+    let (gap, _) = drive_up_to(4.0 + 2.25, 10.0, LightState::Yellow, 30);
+    assert!(gap < 0.0, "gap {gap:.2} m");
 }
 
 #[test]

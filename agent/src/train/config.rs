@@ -52,8 +52,9 @@ impl NetKind {
 pub enum Profile {
     /// The paper's: ResNet34, batch 120, validation every 20k steps.
     Paper,
-    /// Sized for a 2-core CPU: a quarter-width ResNet18 and batch 32, with
-    /// the schedule's step counts scaled down accordingly.
+    /// Sized for a 2-core CPU: a quarter-width ResNet18 and batch 32 on the
+    /// paper's 10 hours, with the schedule's step counts scaled down
+    /// accordingly.
     Cpu,
 }
 
@@ -146,7 +147,9 @@ impl TrainConfig {
                 checkpoint_every: 500,
                 max_steps: 60_000,
                 log_every: 50,
-                hours: Some(2.0),
+                // The paper's 10 hours: collecting them takes minutes, and
+                // a step costs the same whatever the set's size.
+                hours: Some(10.0),
                 seed: 0,
                 precision: Precision::Fp32,
                 pretrained: None,

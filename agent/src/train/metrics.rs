@@ -35,11 +35,16 @@ pub enum Record {
     Val {
         /// Step.
         step: u64,
-        /// The validation metric (control loss, plus the mimic loss for
-        /// the mimic network).
+        /// The validation score, as the original computes it: mean
+        /// unweighted control L1 (plus, for the mimic network, 0.067 ·
+        /// the mean equal-weighted mimic term).
         loss: f64,
         /// Its control part.
         control: f64,
+        /// The control L1 per command branch (follow, left, right,
+        /// straight; `null` for a branch without frames).
+        #[serde(default)]
+        per_command: Vec<Option<f64>>,
     },
 }
 

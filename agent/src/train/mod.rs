@@ -5,12 +5,15 @@
 //! A run lives in one directory:
 //! - `config.ron`: the settings (a resumed run must match them);
 //! - `last.ckpt`: model + optimizer + progress, for resuming;
-//! - `best.ckpt`: the weights at the best validation (what drives and
-//!   what the embeddings are computed with);
+//! - `stale.ckpt`: the weights where early stopping fired (what drives
+//!   and what the embeddings are computed with, as in the original; see
+//!   [`pick`]);
+//! - `best.ckpt`: the weights at the best validation score;
 //! - `metrics.jsonl`, `loss.png`.
 
 pub mod config;
 pub mod metrics;
+pub mod pick;
 pub mod schedule;
 
 use std::path::{Path, PathBuf};
@@ -20,6 +23,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use tch::Device;
 
 pub use config::{NetKind, Precision, Profile, TrainConfig};
+pub use pick::Pick;
 
 use crate::Error;
 use crate::checkpoint::{self, Pending, Progress};
@@ -48,6 +52,10 @@ impl RunDir {
     pub fn best(&self) -> PathBuf {
         self.0.join("best.ckpt")
     }
+    /// `stale.ckpt`.
+    pub fn stale(&self) -> PathBuf {
+        self.0.join("stale.ckpt")
+    }
     /// `metrics.jsonl`.
     pub fn metrics(&self) -> PathBuf {
         self.0.join("metrics.jsonl")
@@ -73,15 +81,19 @@ impl RunDir {
         })
     }
 
-    /// The trained model: `best.ckpt`, or `last.ckpt` when no validation
-    /// ran.
-    pub fn load_model(&self, device: Device) -> Result<(TrainConfig, Model, Progress), Error> {
+    /// The trained model at the checkpoint `pick` names (see
+    /// [`RunDir::checkpoint`]), with the progress saved beside it (its
+    /// `step` identifies the weights).
+    pub fn load_model(
+        &self,
+        device: Device,
+        pick: Pick,
+    ) -> Result<(TrainConfig, Model, Progress), Error> {
         let config = self.read_config()?;
-        let path = if self.best().exists() {
-            self.best()
-        } else {
-            self.last()
-        };
+        let path = self.checkpoint(pick).ok_or_else(|| Error::Checkpoint {
+            path: self.0.clone(),
+            what: "no checkpoint here (stale.ckpt, best.ckpt or last.ckpt)".into(),
+        })?;
         let ck = checkpoint::load(&path)?;
         let mut model = Model::new(config.model(), device, config.seed);
         if config.precision == Precision::Bf16 {
@@ -294,13 +306,15 @@ pub fn train(
             if let Some(v) = &val_set
                 && s.is_multiple_of(config.val_every)
             {
-                let (metric, control) = v.evaluate(&model, opts.device)?;
+                let sums = v.evaluate(&model, opts.device)?;
+                let metric = sums.score();
                 metrics::append(
                     &run.metrics(),
                     &Record::Val {
                         step: s,
                         loss: metric,
-                        control,
+                        control: sums.control_mean(),
+                        per_command: sums.per_branch_mean().to_vec(),
                     },
                 )?;
                 let best = progress
@@ -313,9 +327,10 @@ pub fn train(
                     progress.best_step = Some(s);
                     checkpoint::save(&run.best(), &model, None, &progress, &[])?;
                 }
-                let hist: Vec<f32> = progress.validations.iter().map(|x| x.1 as f32).collect();
-                if schedule::plateau(&hist, config.early_stop_rounds) {
+                if schedule::stale_point(&progress.validations, config.early_stop_rounds) == Some(s)
+                {
                     progress.stopped = true;
+                    checkpoint::save(&run.stale(), &model, None, &progress, &[])?;
                     tracing::info!(step = s, "early stopping: validation stopped improving");
                 }
             }
@@ -424,10 +439,10 @@ impl<'a> ValSet<'a> {
         })
     }
 
-    /// (metric, control part), means over the frames, in eval mode.
-    fn evaluate(&self, model: &Model, device: Device) -> Result<(f64, f64), Error> {
+    /// The validation terms summed over the set, in eval mode.
+    fn evaluate(&self, model: &Model, device: Device) -> Result<loss::ValSums, Error> {
         let mut readers = self.ds.readers()?;
-        let (mut metric, mut control, mut frames) = (0.0, 0.0, 0usize);
+        let mut sums = loss::ValSums::default();
         for chunk in self.indices.chunks(self.batch) {
             let b = read_batch(self.ds, &mut readers, chunk, self.needs)?;
             let (input, targets) = b.to_device(device);
@@ -435,14 +450,9 @@ impl<'a> ValSet<'a> {
                 let out = model.net.forward_t(&input, false);
                 let emb: Option<Targets> =
                     self.embeddings.map(|e| e.select(&b.index_tensor(), device));
-                let l = loss::loss(&out, &targets, emb.as_ref());
-                let n = chunk.len() as f64;
-                metric += (l.control + l.mimic) * n;
-                control += l.control * n;
-                frames += chunk.len();
+                sums.add(&loss::validation(&out, &targets, emb.as_ref()));
             });
         }
-        let n = frames.max(1) as f64;
-        Ok((metric / n, control / n))
+        Ok(sums)
     }
 }

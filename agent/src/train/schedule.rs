@@ -88,9 +88,42 @@ pub fn plateau(values: &[f32], threshold: usize) -> bool {
         && steps_without_decrease_robust(values, 0.51) > threshold
 }
 
+/// The original's checkpoint choice on a validation history `(step,
+/// score)`: the first round after which the scores had not clearly fallen
+/// for more than `rounds` rounds, i.e. where early stopping fires (the
+/// "stale" point). `None` while it has not fired.
+pub fn stale_point(history: &[(u64, f64)], rounds: usize) -> Option<u64> {
+    let scores: Vec<f32> = history.iter().map(|v| v.1 as f32).collect();
+    (1..=scores.len())
+        .find(|&n| plateau(&scores[..n], rounds))
+        .map(|n| history[n - 1].0)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn stale_point_of_a_scripted_validation_history() {
+        // Falls for 6 rounds (best at step 6000), then wobbles above it:
+        // early stopping fires a few rounds later, not at the best round.
+        let scores = [
+            0.30, 0.20, 0.14, 0.11, 0.09, 0.08, 0.085, 0.083, 0.09, 0.088, 0.087, 0.092,
+        ];
+        let h: Vec<(u64, f64)> = scores
+            .iter()
+            .enumerate()
+            .map(|(k, &v)| (1000 * (k as u64 + 1), v))
+            .collect();
+        let stale = stale_point(&h, 3).expect("fires");
+        assert!(stale > 6000, "after the best round: {stale}");
+        // It fires exactly where the prefix first shows a plateau, and a
+        // still-falling history never fires.
+        let n = h.iter().position(|v| v.0 == stale).unwrap() + 1;
+        let f: Vec<f32> = scores.iter().map(|&v| v as f32).collect();
+        assert!(plateau(&f[..n], 3) && !plateau(&f[..n - 1], 3));
+        assert_eq!(stale_point(&h[..6], 3), None);
+    }
 
     #[test]
     fn falling_series_has_no_plateau() {

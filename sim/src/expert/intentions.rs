@@ -82,8 +82,6 @@ pub const TL_STOP_ZONE_M: f64 = 3.0;
 /// Traffic lights: the ramp's offset, so the ramp is `(d + 2) / 40` as the
 /// original's `d / 40` measured to the pole a little past the line.
 pub const TL_RAMP_OFFSET_M: f64 = 2.0;
-/// Deceleration the expert accepts to stop for a yellow light, m/s².
-pub const YELLOW_DECEL: f64 = 3.5;
 
 /// The three intentions for the ego at distance `progress` along `route`.
 pub fn intentions(world: &World, route: &Route, progress: f64, wp: &Waypoints) -> Intentions {
@@ -147,7 +145,7 @@ pub fn intentions(world: &World, route: &Route, progress: f64, wp: &Waypoints) -
     }
 
     Intentions {
-        traffic_light: traffic_light(world, route, progress, ego.speed),
+        traffic_light: traffic_light(world, route, progress),
         vehicle,
         pedestrian,
     }
@@ -159,10 +157,13 @@ pub fn intentions(world: &World, route: &Route, progress: f64, wp: &Waypoints) -
 /// next junction approach. The ramp (`d / 40` within 40 m) and the stop zone
 /// (0 within 10 m of the pole) are kept, measured from the front bumper to
 /// the stop line; a light already passed (the car is in the junction) no
-/// longer counts, as CARLA's stops counting within 6 m of the pole. A yellow
-/// the car can no longer stop for at a comfortable deceleration is driven
-/// through, since braking into the junction is worse.
-fn traffic_light(world: &World, route: &Route, progress: f64, speed: f64) -> f64 {
+/// longer counts, as CARLA's stops counting within 6 m of the pole. As in
+/// the original, any light that is not green — yellow as much as red —
+/// gives the ramp, however close the car is: the labels teach a network to
+/// stop for yellow, and the controller brakes as hard as the car can when
+/// the ramp asks for more than it has (a yellow that turned inside the
+/// car's braking distance is crossed anyway; the judge counts those).
+fn traffic_light(world: &World, route: &Route, progress: f64) -> f64 {
     let front = progress + CarSpec::default().size.0 / 2.0;
     let Some((i, &(start, _, _))) = route
         .crossings
@@ -176,10 +177,8 @@ fn traffic_light(world: &World, route: &Route, progress: f64, speed: f64) -> f64
     let Some(state) = route.approaches[i].and_then(|l| world.lights().approach_state(l)) else {
         return 1.0;
     };
-    match state {
-        LightState::Green => return 1.0,
-        LightState::Yellow if d < speed * speed / (2.0 * YELLOW_DECEL) => return 1.0,
-        _ => {}
+    if state == LightState::Green {
+        return 1.0;
     }
     if d < TL_STOP_ZONE_M {
         0.0

@@ -2,9 +2,19 @@
 //!
 //! Constants model a 1.5 t compact car: 2.7 m wheelbase, 35° maximum wheel
 //! angle reached at 1.4 rad/s (full lock in 0.25 s, so steering never jumps),
-//! 3.6 kN of drive force at full throttle (0 → 36 km/h in ≈ 4.7 s), 7.5 kN of
-//! brake force (36 km/h → 0 in ≈ 9.5 m), rolling resistance 0.012·m·g and
-//! aerodynamic drag 0.40·v². No reverse gear: speed never goes below zero.
+//! 3.6 kN of drive force at full throttle (0 → 36 km/h in ≈ 5.6 s), 7.5 kN of
+//! brake force (36 km/h → 0 in ≈ 8.5 m), rolling resistance 0.012·m·g,
+//! aerodynamic drag 0.40·v² and a drivetrain drag of 140 N per m/s (the
+//! engine braking of a car in gear). No reverse gear: speed never goes below zero.
+//!
+//! The drivetrain drag is what makes throttle set a speed rather than an
+//! acceleration, as in CARLA 0.8.4, whose car reaches about 14 km/h at a
+//! steady throttle of 0.2 and holds a town speed near 0.5 (ours: 15 and
+//! 42 km/h), and slows by about 1 m/s² at town speed when the throttle is
+//! released (ours: 1.1 m/s² at 36 km/h). Without it a car at a steady 0.2
+//! would run up past 100 km/h and coast almost without slowing, so a
+//! driver imitating the expert's throttle integrates every small error
+//! into its speed and can only slow down by braking.
 //! The physics engine then resolves contacts with this motion as the car's
 //! velocity, and the speed it ends up with is read back.
 
@@ -54,6 +64,8 @@ pub struct CarSpec {
     pub rolling: f64,
     /// Drag force per (m/s)², N.
     pub drag: f64,
+    /// Drivetrain (engine-braking) drag per m/s, N: see the module docs.
+    pub damping: f64,
     /// Length and width of the body, m.
     pub size: (f64, f64),
 }
@@ -70,8 +82,18 @@ impl Default for CarSpec {
             brake_force: 7500.0,
             rolling: 0.012,
             drag: 0.40,
+            damping: 140.0,
             size: (4.5, 1.9),
         }
+    }
+}
+
+impl CarSpec {
+    /// The deceleration at full brake and no throttle at speed `v` (brakes,
+    /// rolling resistance, drivetrain and air drag), m/s²: what "could it
+    /// have stopped" is judged by.
+    pub fn max_decel(&self, v: f64) -> f64 {
+        (self.brake_force + self.damping * v + self.drag * v * v) / self.mass + self.rolling * 9.81
     }
 }
 
@@ -94,7 +116,7 @@ impl Car {
         self.wheel += (target - self.wheel).clamp(-step, step);
         let v = self.speed;
         let drive = (c.throttle * spec.drive_force).min(spec.power / v.max(1.0));
-        let resist = spec.rolling * spec.mass * 9.81 + spec.drag * v * v;
+        let resist = spec.rolling * spec.mass * 9.81 + spec.drag * v * v + spec.damping * v;
         let brake = c.brake * spec.brake_force;
         // Resistances and brakes only slow the car down: they never push it backwards.
         let decel = if v > 0.0 || drive > resist + brake {
@@ -159,6 +181,27 @@ mod tests {
         );
         assert_eq!(car.speed, 0.0);
         assert!((8.0..=11.0).contains(&d), "stopping distance {d} m");
+    }
+
+    #[test]
+    fn throttle_sets_a_speed_and_releasing_it_slows_the_car() {
+        // Steady throttle 0.2 → about 14 km/h, as CARLA 0.8.4's car.
+        let mut car = Car::default();
+        let gentle = Control {
+            throttle: 0.2,
+            ..Control::default()
+        };
+        run(&mut car, gentle, 60.0);
+        let kmh = car.speed * 3.6;
+        assert!((12.0..=17.0).contains(&kmh), "{kmh} km/h at throttle 0.2");
+        // Released at 36 km/h: about 1 m/s² of engine braking.
+        let mut car = Car {
+            speed: 10.0,
+            wheel: 0.0,
+        };
+        run(&mut car, Control::default(), 1.0);
+        let decel = 10.0 - car.speed;
+        assert!((0.8..=1.3).contains(&decel), "{decel} m/s² coasting");
     }
 
     #[test]
