@@ -138,8 +138,13 @@ fn expert_brakes_fully_for_a_yellow_at_speed() {
 
 /// Drives the expert for `frames` from `back` m before the line at
 /// `speed`, the light held at `state`; the front bumper's final gap to the
-/// stop line (negative: past it) and the final speed.
-fn drive_up_to(back: f64, speed: f64, state: LightState, frames: usize) -> (f64, f64) {
+/// stop line (negative: past it) and the car's final state.
+fn drive_up_to(
+    back: f64,
+    speed: f64,
+    state: LightState,
+    frames: usize,
+) -> (f64, sim::world::EgoState) {
     let t = common::town01();
     let mut w = common::empty_world(&t);
     let (light, lane, s, route) = lit_approach(&t, back);
@@ -162,16 +167,17 @@ fn drive_up_to(back: f64, speed: f64, state: LightState, frames: usize) -> (f64,
     }
     let e = w.measurements().ego.unwrap();
     let progress = route.line.project(e.pos).s;
-    (route.crossings[0].0 - (progress + 2.25), e.speed)
+    (route.crossings[0].0 - (progress + 2.25), e)
 }
 
 #[test]
 fn expert_stops_for_a_yellow_it_can_stop_for() {
     // 14 m before the line at 36 km/h: full braking stops in ≈ 8.5 m.
-    let (gap, speed) = drive_up_to(14.0 + 2.25, 10.0, LightState::Yellow, 80);
+    let (gap, e) = drive_up_to(14.0 + 2.25, 10.0, LightState::Yellow, 80);
     assert!(
-        speed < 0.05 && gap > 0.0,
-        "gap {gap:.2} m, speed {speed:.2}"
+        e.speed < 0.05 && gap > 0.0,
+        "gap {gap:.2} m, speed {:.2}",
+        e.speed
     );
     // 4 m before it at 36 km/h it cannot: it brakes, and is past the line.
     let (gap, _) = drive_up_to(4.0 + 2.25, 10.0, LightState::Yellow, 30);
@@ -256,29 +262,7 @@ fn a_pedestrian_about_to_walk_into_the_path_counts_already() {
 
 #[test]
 fn expert_drives_a_route_and_stops_for_a_red_light() {
-    let t = common::town01();
-    let mut w = common::empty_world(&t);
-    let (light, lane, s, route) = lit_approach(&t, 50.0);
-    common::start_on(&mut w, lane, s, 0.0);
-    w.hold_light(light, Some(LightState::Red));
-    let mut expert = Expert::default();
-    for _ in 0..300 {
-        let e = w.measurements().ego.unwrap();
-        let progress = route.line.project(e.pos).s;
-        let wp = waypoints(&w, &route, progress);
-        let obs = sim::driver::Observation {
-            speed: e.speed,
-            camera: None,
-            intentions: intentions(&w, &route, progress, &wp),
-            waypoints: wp,
-            world: &w,
-        };
-        let c = expert.act(&obs, route.command_at(progress));
-        w.step(c);
-    }
-    let e = w.measurements().ego.unwrap();
-    let progress = route.line.project(e.pos).s;
-    let gap = route.crossings[0].0 - (progress + 2.25);
+    let (gap, e) = drive_up_to(50.0, 0.0, LightState::Red, 300);
     assert!(e.speed < 0.05, "stopped, speed {}", e.speed);
     assert!(
         (0.0..5.0).contains(&gap),

@@ -141,7 +141,14 @@ impl TrainConfig {
                 lr_patience: 1500,
                 lr_check_every: 250,
                 lr_decay: 0.1,
-                val_every: 1000,
+                // As the paper's: validation 4× as far apart as the
+                // learning-rate patience, so early stopping (3 rounds)
+                // comes after the learning rate has had room to decay. At
+                // 1,000 steps apart it fired at step 12,000 with the
+                // learning rate never decayed, on a checkpoint that drove
+                // 8 of 40 test episodes where the one 1,000 steps earlier
+                // drove 40 (README, "Reproducing SAM").
+                val_every: 6000,
                 val_frames: 2000,
                 early_stop_rounds: 3,
                 checkpoint_every: 500,
