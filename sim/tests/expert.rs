@@ -122,18 +122,23 @@ fn expert_brakes_fully_for_a_yellow_at_speed() {
     let (light, lane, s, route) = lit_approach(&t, 14.0);
     common::start_on(&mut w, lane, s, 10.0);
     w.hold_light(light, Some(LightState::Yellow));
+    let c = expert_acts(&mut Expert::default(), &w, &route);
+    assert_eq!((c.throttle, c.brake), (0.0, 1.0), "{c:?}");
+}
+
+/// The expert's control for the car where it is on `route`.
+fn expert_acts(expert: &mut Expert, w: &World, route: &Route) -> Control {
     let e = w.measurements().ego.unwrap();
     let progress = route.line.project(e.pos).s;
-    let wp = waypoints(&w, &route, progress);
+    let wp = waypoints(w, route, progress);
     let obs = sim::driver::Observation {
         speed: e.speed,
         camera: None,
-        intentions: intentions(&w, &route, progress, &wp),
+        intentions: intentions(w, route, progress, &wp),
         waypoints: wp,
-        world: &w,
+        world: w,
     };
-    let c = Expert::default().act(&obs, route.command_at(progress));
-    assert_eq!((c.throttle, c.brake), (0.0, 1.0), "{c:?}");
+    expert.act(&obs, route.command_at(progress))
 }
 
 /// Drives the expert for `frames` from `back` m before the line at
@@ -152,17 +157,7 @@ fn drive_up_to(
     w.hold_light(light, Some(state));
     let mut expert = Expert::default();
     for _ in 0..frames {
-        let e = w.measurements().ego.unwrap();
-        let progress = route.line.project(e.pos).s;
-        let wp = waypoints(&w, &route, progress);
-        let obs = sim::driver::Observation {
-            speed: e.speed,
-            camera: None,
-            intentions: intentions(&w, &route, progress, &wp),
-            waypoints: wp,
-            world: &w,
-        };
-        let c = expert.act(&obs, route.command_at(progress));
+        let c = expert_acts(&mut expert, &w, &route);
         w.step(c);
     }
     let e = w.measurements().ego.unwrap();
