@@ -116,10 +116,9 @@ pub fn loss(out: &Output, t: &Targets, mimic: Option<&Embeddings>) -> Loss {
 /// any size add up to exact means).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct ValSums {
-    /// Σ over frames with a branch of the mean |Δ| over steer, throttle
-    /// and brake (unweighted, the original's validation L1).
-    pub control: f64,
-    /// The same per branch (follow, left, right, straight).
+    /// Σ over the frames of each branch (follow, left, right, straight)
+    /// of the mean |Δ| over steer, throttle and brake (unweighted, the
+    /// original's validation L1).
     pub per_branch: [f64; 4],
     /// Frames per branch.
     pub frames_per_branch: [u64; 4],
@@ -133,7 +132,6 @@ pub struct ValSums {
 impl ValSums {
     /// Adds another batch.
     pub fn add(&mut self, o: &ValSums) {
-        self.control += o.control;
         self.mimic += o.mimic;
         self.frames += o.frames;
         for k in 0..4 {
@@ -152,7 +150,7 @@ impl ValSums {
     /// The control L1 part alone.
     pub fn control_mean(&self) -> f64 {
         let n: u64 = self.frames_per_branch.iter().sum();
-        self.control / n.max(1) as f64
+        self.per_branch.iter().sum::<f64>() / n.max(1) as f64
     }
 
     /// Mean control L1 per branch (`None` for a branch without frames).
@@ -191,7 +189,6 @@ pub fn validation(out: &Output, t: &Targets, mimic: Option<&Embeddings>) -> ValS
         s.per_branch[b] = per[b];
         s.frames_per_branch[b] = counts[b].round() as u64;
     }
-    s.control = s.per_branch.iter().sum();
     if let Some(e) = mimic {
         let sq = |a: &Tensor, b: &Tensor| {
             (a.to_kind(Kind::Float) - b.to_kind(Kind::Float))

@@ -29,9 +29,14 @@ use sim::world::Scenario;
 use tch::{Device, Kind};
 
 /// The training path's controls for global frame `i`, every branch.
-fn trained_outputs(model: &Model, ds: &Dataset, i: usize, needs: Needs) -> Vec<[f64; 3]> {
-    let mut readers = ds.readers().unwrap();
-    let b = read_batch(ds, &mut readers, &[i], needs).unwrap();
+fn trained_outputs(
+    model: &Model,
+    ds: &Dataset,
+    readers: &mut [EpisodeReader],
+    i: usize,
+    needs: Needs,
+) -> Vec<[f64; 3]> {
+    let b = read_batch(ds, readers, &[i], needs).unwrap();
     let (input, _) = b.to_device(Device::Cpu);
     let out = tch::no_grad(|| model.net.forward_t(&input, false));
     let v: Vec<f32> = Vec::try_from(out.branches.to_kind(Kind::Float).view([-1])).unwrap();
@@ -91,6 +96,7 @@ fn a_network_sees_the_same_frame_when_training_and_when_driving() {
         ego: Some(meta.start),
     };
     let mut ep = Episode::new(scenario, meta.goals[0]).unwrap();
+    let mut readers = ds.readers().unwrap();
     let mut expert = Expert::default();
     expert.reset(ep.info());
     let (mut compared, mut branch_matters, mut speed_matters) = (0, 0, 0);
@@ -118,7 +124,7 @@ fn a_network_sees_the_same_frame_when_training_and_when_driving() {
         assert_eq!(f32s(label), f32s(f.expert), "frame {i}: expert label");
         for (model, policy, needs) in &nets {
             let drive = policy.predict_batch(&[(&obs, command)])[0];
-            let train = trained_outputs(model, &ds, i, *needs);
+            let train = trained_outputs(model, &ds, &mut readers, i, *needs);
             let b = branch_of(command).max(0) as usize;
             let d = max_diff(drive, train[b]);
             assert!(

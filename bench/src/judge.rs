@@ -8,8 +8,6 @@
 //! frame adds more than 2 N·s (vehicles, other) or 1.5 N·s (pedestrians),
 //! i.e. practically any real contact, as in CARLA.
 
-use std::collections::VecDeque;
-
 use glam::DVec2;
 use serde::{Deserialize, Serialize};
 use sim::world::{Collisions, LightState, Measurements};
@@ -33,9 +31,6 @@ pub const LIGHT_RANGE_M: f64 = 6.0;
 /// of the centre, m (and at most 3 m less half the car's length ahead of
 /// its front bumper).
 pub const LINE_AHEAD_M: f64 = 3.0;
-/// Frames of history kept to find when a light turned yellow: the whole
-/// yellow phase (3 s) and a little more.
-const HISTORY: usize = 35;
 
 /// What a collision was with.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -116,8 +111,9 @@ pub struct Judge {
     last: Option<DVec2>,
     initial_m: Option<f64>,
     final_m: f64,
-    /// The last frames' (metres driven, speed, light states), newest last.
-    history: VecDeque<(f64, f64, Vec<LightState>)>,
+    /// For each light now yellow: (metres driven, speed) at the first
+    /// frame of its yellow.
+    yellow_onsets: Vec<Option<(f64, f64)>>,
 }
 
 /// Counts the frames i where `x[i] − x[i − skip] > threshold`, skipping
@@ -183,7 +179,7 @@ impl Judge {
             last: None,
             initial_m: None,
             final_m: f64::NAN,
-            history: VecDeque::with_capacity(HISTORY + 1),
+            yellow_onsets: Vec::new(),
         }
     }
 
@@ -197,11 +193,13 @@ impl Judge {
             self.driven_m += p.distance(ego.pos);
         }
         self.last = Some(ego.pos);
-        if self.history.len() == HISTORY {
-            self.history.pop_front();
+        self.yellow_onsets.resize(m.lights.len(), None);
+        for (onset, state) in self.yellow_onsets.iter_mut().zip(&m.lights) {
+            *onset = match state {
+                LightState::Yellow => onset.or(Some((self.driven_m, ego.speed))),
+                _ => None,
+            };
         }
-        self.history
-            .push_back((self.driven_m, ego.speed, m.lights.clone()));
         self.offroad.push(ego.offroad);
         self.otherlane.push(ego.otherlane);
         // Lights. CARLA counts at the first frame in the zone; a car that
@@ -278,13 +276,11 @@ impl Judge {
     /// stopping distance at that frame's speed — one frame to react, then
     /// full brake with the resistances at half that speed.
     fn yellow_unavoidable(&self, id: usize) -> bool {
-        let yellow = |h: &(f64, f64, Vec<LightState>)| h.2.get(id) == Some(&LightState::Yellow);
-        let Some(onset) = self.history.iter().rev().take_while(|h| yellow(h)).last() else {
+        let Some(Some((driven_then, v))) = self.yellow_onsets.get(id).copied() else {
             return false;
         };
         let spec = sim::world::CarSpec::default();
-        let room = self.driven_m - onset.0 + LINE_AHEAD_M - spec.size.0 / 2.0;
-        let v = onset.1;
+        let room = self.driven_m - driven_then + LINE_AHEAD_M - spec.size.0 / 2.0;
         let stopping = v * sim::world::FRAME_DT + v * v / (2.0 * spec.max_decel(v / 2.0));
         stopping > room
     }

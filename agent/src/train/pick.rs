@@ -29,6 +29,9 @@ pub enum Pick {
 }
 
 impl Pick {
+    /// Every choice.
+    pub const ALL: [Pick; 3] = [Pick::Stale, Pick::Best, Pick::Last];
+
     /// Its name on the command line and in result names.
     pub fn name(self) -> &'static str {
         match self {
@@ -43,14 +46,10 @@ impl std::str::FromStr for Pick {
     type Err = String;
 
     fn from_str(s: &str) -> Result<Self, String> {
-        match s {
-            "stale" => Ok(Pick::Stale),
-            "best" => Ok(Pick::Best),
-            "last" => Ok(Pick::Last),
-            _ => Err(format!(
-                "unknown checkpoint '{s}': expected stale, best or last"
-            )),
-        }
+        Pick::ALL
+            .into_iter()
+            .find(|p| p.name() == s)
+            .ok_or_else(|| format!("unknown checkpoint '{s}': expected stale, best or last"))
     }
 }
 

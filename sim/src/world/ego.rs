@@ -89,11 +89,16 @@ impl Default for CarSpec {
 }
 
 impl CarSpec {
-    /// The deceleration at full brake and no throttle at speed `v` (brakes,
-    /// rolling resistance, drivetrain and air drag), m/s²: what "could it
-    /// have stopped" is judged by.
+    /// The forces that slow the car at speed `v` without brakes: rolling
+    /// resistance, air drag and drivetrain drag, N.
+    pub fn resistance(&self, v: f64) -> f64 {
+        self.rolling * self.mass * 9.81 + self.drag * v * v + self.damping * v
+    }
+
+    /// The deceleration at full brake and no throttle at speed `v`, m/s²:
+    /// what "could it have stopped" is judged by.
     pub fn max_decel(&self, v: f64) -> f64 {
-        (self.brake_force + self.damping * v + self.drag * v * v) / self.mass + self.rolling * 9.81
+        (self.brake_force + self.resistance(v)) / self.mass
     }
 }
 
@@ -116,7 +121,7 @@ impl Car {
         self.wheel += (target - self.wheel).clamp(-step, step);
         let v = self.speed;
         let drive = (c.throttle * spec.drive_force).min(spec.power / v.max(1.0));
-        let resist = spec.rolling * spec.mass * 9.81 + spec.drag * v * v + spec.damping * v;
+        let resist = spec.resistance(v);
         let brake = c.brake * spec.brake_force;
         // Resistances and brakes only slow the car down: they never push it backwards.
         let decel = if v > 0.0 || drive > resist + brake {
