@@ -7,7 +7,7 @@
 
 use std::path::{Path, PathBuf};
 
-use indicatif::{ProgressBar, ProgressStyle};
+use meter::Meter;
 use tch::{Device, Tensor};
 
 use crate::Error;
@@ -66,14 +66,10 @@ pub fn compute(
         });
     }
     let bar = if progress {
-        ProgressBar::new(ds.len() as u64)
+        Meter::new("embed", ds.len() as u64, "frames")
     } else {
-        ProgressBar::hidden()
+        Meter::hidden()
     };
-    bar.set_style(
-        ProgressStyle::with_template("embed {bar:30} {pos}/{len} frames, {per_sec}, ETA {eta}")
-            .expect("valid"),
-    );
     let mut readers = ds.readers()?;
     let needs = Needs {
         seg: true,
@@ -90,7 +86,7 @@ pub fn compute(
         is.push(out.i.to_device(Device::Cpu));
         bar.inc(chunk.len() as u64);
     }
-    bar.finish_and_clear();
+    bar.finish();
     Ok(Embeddings {
         p: Tensor::cat(&ps, 0),
         m: Tensor::cat(&ms, 0),

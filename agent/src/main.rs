@@ -1,6 +1,7 @@
 //! `agent`: train SAM's networks, compute the squeeze embeddings, measure
 //! speed.
 
+use std::io::IsTerminal;
 use std::path::PathBuf;
 
 use agent::bench::{self, Precision};
@@ -149,6 +150,7 @@ fn main() -> Result<()> {
             tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
         )
         .with_writer(std::io::stderr)
+        .with_ansi(std::io::stderr().is_terminal())
         .init();
     let cli = Cli::parse();
     if let Some(n) = cli.threads {

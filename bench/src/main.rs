@@ -1,5 +1,6 @@
 //! `bench`: the paper's closed-loop benchmarks and tables.
 
+use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -12,7 +13,6 @@ use bench::runner::{self, Filter};
 use bench::suite::Suite;
 use bench::table::{self, Score};
 use clap::{Args, Parser, Subcommand};
-use indicatif::{ProgressBar, ProgressStyle};
 
 /// Lockstep slots for network drivers unless `--batch` says otherwise.
 const DEFAULT_BATCH: usize = 32;
@@ -56,9 +56,11 @@ enum DrivePrecision {
 
 #[derive(Args, Clone)]
 struct RunArgs {
-    /// expert; a shipped network (squeeze, sam, sam-nm: models/*-cpu); or
-    /// your own run, squeeze:RUN_DIR, mimic:RUN_DIR, sam-nm:RUN_DIR or
-    /// net:RUN_DIR, with @stale (default), @best or @last for the checkpoint.
+    /// expert (the privileged ceiling; the default until the shipped SAM
+    /// drives, see the README); a shipped network (sam, sam-nm, squeeze:
+    /// models/*-cpu); or your own run, squeeze:RUN_DIR, mimic:RUN_DIR,
+    /// sam-nm:RUN_DIR or net:RUN_DIR, with @stale (default), @best or @last
+    /// for the checkpoint.
     #[arg(long, default_value = "expert")]
     driver: DriverSpec,
     /// Repetitions, each with its own traffic seeds (the paper: 3).
@@ -122,6 +124,7 @@ fn main() -> Result<()> {
             tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "warn".into()),
         )
         .with_writer(std::io::stderr)
+        .with_ansi(std::io::stderr().is_terminal())
         .init();
     match Cli::parse().cmd {
         Cmd::Nocrash(a) => run_suite("nocrash", a, &[Score::NoCrash], &[]),
@@ -193,13 +196,7 @@ fn run_suite(name: &str, a: RunArgs, scores: &[Score], tasks: &[&str]) -> Result
         },
         dir.display()
     );
-    let bar = ProgressBar::new(todo as u64);
-    bar.set_style(
-        ProgressStyle::with_template(
-            "{bar:30} {pos}/{len} episodes [{elapsed_precise}, ETA {eta}] {msg}",
-        )
-        .expect("valid template"),
-    );
+    let bar = meter::Meter::new(&suite.name, todo as u64, "episodes");
     let tally = std::sync::Mutex::new((0usize, 0usize));
     let t0 = Instant::now();
     let video_dir = dir.join("videos");
@@ -242,7 +239,7 @@ fn run_suite(name: &str, a: RunArgs, scores: &[Score], tasks: &[&str]) -> Result
             &on_done,
         )?;
     }
-    bar.finish_and_clear();
+    bar.finish();
     let wall = t0.elapsed().as_secs_f64();
     // Read back everything this driver has for the suite, keep the planned episodes.
     let wanted: std::collections::BTreeSet<_> = specs.iter().map(|s| s.key.clone()).collect();

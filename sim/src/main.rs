@@ -1,6 +1,7 @@
 //! `sim`: the simulator's command line.
 
 use std::fmt::Write as _;
+use std::io::IsTerminal;
 use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
@@ -406,15 +407,9 @@ enum TownCmd {
     },
 }
 
-fn progress(len: u64, unit: &str) -> indicatif::ProgressBar {
-    let bar = indicatif::ProgressBar::new(len);
-    bar.set_style(
-        indicatif::ProgressStyle::with_template(&format!(
-            "{{bar:40}} {{pos}}/{{len}} {unit} {{per_sec}} ETA {{eta}}"
-        ))
-        .expect("valid template"),
-    );
-    bar
+/// A progress meter on stderr (a bar on a terminal, plain lines in a log).
+fn progress(label: &str, len: u64, unit: &str) -> meter::Meter {
+    meter::Meter::new(label, len, unit)
 }
 
 fn write_gif(path: &std::path::Path, frames: &[image::RgbaImage]) -> Result<()> {
@@ -452,6 +447,7 @@ fn parse_pair(s: &str) -> Result<(usize, usize)> {
 fn main() -> Result<()> {
     tracing_subscriber::fmt()
         .with_writer(std::io::stderr)
+        .with_ansi(std::io::stderr().is_terminal())
         .with_env_filter(tracing_subscriber::EnvFilter::from_default_env())
         .init();
     let mut text = String::new();
@@ -578,7 +574,7 @@ fn main() -> Result<()> {
             });
             let mut gif_frames = Vec::new();
             let mut monitor = Monitor::default();
-            let bar = progress(frames, "frames");
+            let bar = progress("run", frames, "frames");
             let started = std::time::Instant::now();
             for _ in 0..frames {
                 let m = world.step(Control {
@@ -599,7 +595,7 @@ fn main() -> Result<()> {
                 monitor.observe(&world);
                 bar.inc(1);
             }
-            bar.finish_and_clear();
+            bar.finish();
             let wall = started.elapsed().as_secs_f64();
             let r = monitor.report();
             writeln!(
@@ -842,24 +838,17 @@ fn main() -> Result<()> {
             });
             let workers = workers
                 .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-            let bar = indicatif::ProgressBar::new(cfg.target_frames());
-            bar.set_style(
-                indicatif::ProgressStyle::with_template(
-                    "{spinner} collecting [{bar:36}] {pos}/{len} frames ({msg}) {per_sec} ETA {eta}",
-                )
-                .expect("template")
-                .progress_chars("=> "),
-            );
+            let bar = progress("collect", cfg.target_frames(), "frames");
             let first = std::sync::atomic::AtomicBool::new(true);
             let report = sim::collect::collect(&cfg, &out, workers, &|pos, _| {
                 bar.set_position(pos);
                 bar.set_message(format!("{:.2} h", pos as f64 * FRAME_DT / 3600.0));
                 if first.swap(false, std::sync::atomic::Ordering::Relaxed) {
-                    bar.reset_eta();
+                    bar.rebase();
                 }
             })
             .with_context(|| format!("collecting into {}", out.display()))?;
-            bar.finish_and_clear();
+            bar.finish();
             let t = report.timing;
             let busy = t.world + t.expert + t.render + t.write;
             writeln!(
@@ -896,10 +885,10 @@ fn main() -> Result<()> {
             DatasetCmd::Verify { dir } => {
                 let files = sim::dataset::episodes(&dir)
                     .with_context(|| format!("reading {}", dir.display()))?;
-                let bar = progress(files.len() as u64, "episodes");
+                let bar = progress("verify", files.len() as u64, "episodes");
                 let started = std::time::Instant::now();
                 let r = sim::dataset::verify(&dir, &|_| bar.inc(1))?;
-                bar.finish_and_clear();
+                bar.finish();
                 let secs = started.elapsed().as_secs_f64();
                 if !r.problems.is_empty() {
                     for p in &r.problems {
@@ -943,9 +932,9 @@ fn main() -> Result<()> {
             } => {
                 let files = sim::dataset::episodes(&dir)
                     .with_context(|| format!("reading {}", dir.display()))?;
-                let bar = progress(files.len() as u64, "episodes");
+                let bar = progress("export", files.len() as u64, "episodes");
                 let (eps, frames) = sim::dataset::coil::export(&dir, &out, &|_| bar.inc(1))?;
-                bar.finish_and_clear();
+                bar.finish();
                 writeln!(
                     text,
                     "wrote {eps} episodes, {frames} frames in coiltraine's layout to {}",
@@ -959,7 +948,7 @@ fn main() -> Result<()> {
             seed,
         } => {
             let town = Arc::new(load_town(&traffic.town)?);
-            let bar = progress(routes as u64, "routes");
+            let bar = progress("expert", routes as u64, "routes");
             let out = sim::expert::eval::evaluate(
                 &town,
                 traffic.vehicles,
@@ -968,7 +957,7 @@ fn main() -> Result<()> {
                 seed,
                 &|_| bar.inc(1),
             )?;
-            bar.finish_and_clear();
+            bar.finish();
             let ok = out.iter().filter(|o| o.success()).count();
             let km: f64 = out.iter().map(|o| o.length).sum::<f64>() / 1000.0;
             let hours: f64 = out.iter().map(|o| o.seconds).sum::<f64>() / 3600.0;

@@ -19,7 +19,7 @@ pub mod schedule;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use indicatif::{ProgressBar, ProgressStyle};
+use meter::Meter;
 use tch::Device;
 
 pub use config::{NetKind, Precision, Profile, TrainConfig};
@@ -241,17 +241,12 @@ pub fn train(
         None => None,
     };
     let bar = if opts.progress {
-        ProgressBar::new(end)
+        Meter::new("train", end, "steps")
     } else {
-        ProgressBar::hidden()
+        Meter::hidden()
     };
-    bar.set_style(
-        ProgressStyle::with_template(
-            "{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} steps, {per_sec}, ETA {eta} {msg}",
-        )
-        .expect("valid template"),
-    );
     bar.set_position(progress.step);
+    bar.rebase();
     let start_step = progress.step;
     let t0 = Instant::now();
     let mut last_loss = f64::NAN;
@@ -343,7 +338,7 @@ pub fn train(
             }
         }
     }
-    bar.finish_and_clear();
+    bar.finish();
     let dt = t0.elapsed().as_secs_f64();
     let best = progress
         .best_step

@@ -1,0 +1,361 @@
+//! Progress of a long command, for a person watching a terminal and for
+//! one reading a log.
+//!
+//! On a terminal a [`Meter`] is an `indicatif` bar. When stderr is not a
+//! terminal (`nohup … > run.log`, a CI job, a cluster's batch system) a bar
+//! hides itself and a log would say nothing for the whole run, so the meter
+//! writes one plain line every [`LOG_EVERY`] instead — done / total, rate,
+//! ETA and the message — with no escape codes, and a last line when it
+//! finishes. Wall-clock time is used only for what is printed, never for
+//! what a command computes.
+
+use std::io::{IsTerminal, Write};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+use indicatif::{ProgressBar, ProgressStyle};
+
+/// How often a meter writing to a log prints a line.
+pub const LOG_EVERY: Duration = Duration::from_secs(10);
+
+/// A progress meter over `len` units of work.
+pub struct Meter {
+    label: String,
+    unit: String,
+    len: u64,
+    out: Out,
+}
+
+/// Where a meter's progress goes.
+enum Out {
+    /// A live bar (stderr is a terminal).
+    Bar(ProgressBar),
+    /// Plain lines to a writer (a log), at most one per `every`.
+    Lines(Mutex<Lines>),
+    /// Nothing (a library caller asked for quiet).
+    Hidden,
+}
+
+/// The state of a meter that writes plain lines.
+struct Lines {
+    sink: Box<dyn Write + Send>,
+    every: Duration,
+    pos: u64,
+    msg: String,
+    /// Where the rate is measured from: (time, position).
+    base: (Instant, u64),
+    last_print: Instant,
+}
+
+impl Meter {
+    /// A meter on stderr: a bar on a terminal, plain lines otherwise.
+    /// `label` names the work ("collect", "train"), `unit` what is
+    /// counted ("frames", "steps").
+    pub fn new(label: &str, len: u64, unit: &str) -> Self {
+        if std::io::stderr().is_terminal() {
+            Self::bar(label, len, unit)
+        } else {
+            Self::lines(label, len, unit, Box::new(std::io::stderr()), LOG_EVERY)
+        }
+    }
+
+    /// A meter that shows nothing.
+    pub fn hidden() -> Self {
+        Self {
+            label: String::new(),
+            unit: String::new(),
+            len: 0,
+            out: Out::Hidden,
+        }
+    }
+
+    /// A meter that writes plain lines to `sink`, at most one per `every`
+    /// (tests pass a buffer and a zero interval).
+    pub fn lines(
+        label: &str,
+        len: u64,
+        unit: &str,
+        sink: Box<dyn Write + Send>,
+        every: Duration,
+    ) -> Self {
+        let now = Instant::now();
+        Self {
+            label: label.into(),
+            unit: unit.into(),
+            len,
+            out: Out::Lines(Mutex::new(Lines {
+                sink,
+                every,
+                pos: 0,
+                msg: String::new(),
+                base: (now, 0),
+                last_print: now,
+            })),
+        }
+    }
+
+    fn bar(label: &str, len: u64, unit: &str) -> Self {
+        let bar = ProgressBar::new(len);
+        bar.set_style(
+            ProgressStyle::with_template(&format!(
+                "{label} [{{elapsed_precise}}] {{bar:30}} {{pos}}/{{len}} {unit}, {{per_sec}}, ETA {{eta}} {{msg}}"
+            ))
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        Self {
+            label: label.into(),
+            unit: unit.into(),
+            len,
+            out: Out::Bar(bar),
+        }
+    }
+
+    /// Moves to `pos` (e.g. where a resumed job starts).
+    pub fn set_position(&self, pos: u64) {
+        match &self.out {
+            Out::Bar(b) => b.set_position(pos),
+            Out::Lines(l) => self.update(l, |s| s.pos = pos),
+            Out::Hidden => {}
+        }
+    }
+
+    /// Adds `n` units of work done.
+    pub fn inc(&self, n: u64) {
+        match &self.out {
+            Out::Bar(b) => b.inc(n),
+            Out::Lines(l) => self.update(l, |s| s.pos += n),
+            Out::Hidden => {}
+        }
+    }
+
+    /// The text shown after the rate (a loss, a success count).
+    pub fn set_message(&self, msg: String) {
+        match &self.out {
+            Out::Bar(b) => b.set_message(msg),
+            Out::Lines(l) => self.update(l, |s| s.msg = msg),
+            Out::Hidden => {}
+        }
+    }
+
+    /// Measures the rate and ETA from here on: for a job that resumed, so
+    /// the work done before does not count as done now.
+    pub fn rebase(&self) {
+        match &self.out {
+            Out::Bar(b) => b.reset_eta(),
+            Out::Lines(l) => {
+                let mut s = l.lock().unwrap_or_else(|e| e.into_inner());
+                s.base = (Instant::now(), s.pos);
+            }
+            Out::Hidden => {}
+        }
+    }
+
+    /// Ends the meter: the bar is cleared, a log gets its last line.
+    pub fn finish(&self) {
+        match &self.out {
+            Out::Bar(b) => b.finish_and_clear(),
+            Out::Lines(l) => {
+                let mut s = l.lock().unwrap_or_else(|e| e.into_inner());
+                self.print(&mut s, Instant::now());
+            }
+            Out::Hidden => {}
+        }
+    }
+
+    fn update(&self, l: &Mutex<Lines>, f: impl FnOnce(&mut Lines)) {
+        let mut s = l.lock().unwrap_or_else(|e| e.into_inner());
+        f(&mut s);
+        let now = Instant::now();
+        if now.duration_since(s.last_print) >= s.every {
+            self.print(&mut s, now);
+        }
+    }
+
+    fn print(&self, s: &mut Lines, now: Instant) {
+        let line = line(
+            &self.label,
+            s.pos,
+            self.len,
+            &self.unit,
+            s.pos.saturating_sub(s.base.1),
+            now.duration_since(s.base.0),
+            &s.msg,
+        );
+        // A log that cannot be written to must not stop the work.
+        let _ = writeln!(s.sink, "{line}");
+        let _ = s.sink.flush();
+        s.last_print = now;
+    }
+}
+
+/// One log line: `label: pos/len unit (pct %), rate unit/s, ETA t · msg`,
+/// with the rate over the `done` units of the last `elapsed`.
+pub fn line(
+    label: &str,
+    pos: u64,
+    len: u64,
+    unit: &str,
+    done: u64,
+    elapsed: Duration,
+    msg: &str,
+) -> String {
+    let secs = elapsed.as_secs_f64();
+    let rate = if secs > 0.0 { done as f64 / secs } else { 0.0 };
+    let pct = if len > 0 {
+        100.0 * pos as f64 / len as f64
+    } else {
+        100.0
+    };
+    let eta = if rate > 0.0 {
+        duration(len.saturating_sub(pos) as f64 / rate)
+    } else {
+        "?".into()
+    };
+    let mut s = format!("{label}: {pos}/{len} {unit} ({pct:.1} %), {rate:.1} {unit}/s, ETA {eta}");
+    if !msg.is_empty() {
+        s += " · ";
+        s += msg;
+    }
+    s
+}
+
+/// `1h05m`, `4m07s`, `12s`.
+pub fn duration(secs: f64) -> String {
+    let t = secs.max(0.0).round() as u64;
+    let (h, m, s) = (t / 3600, t / 60 % 60, t % 60);
+    if h > 0 {
+        format!("{h}h{m:02}m")
+    } else if m > 0 {
+        format!("{m}m{s:02}s")
+    } else {
+        format!("{s}s")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::Arc;
+
+    /// A writer the test can read back.
+    #[derive(Clone, Default)]
+    struct Shared(Arc<Mutex<Vec<u8>>>);
+
+    impl Write for Shared {
+        fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
+            self.0.lock().unwrap().extend_from_slice(b);
+            Ok(b.len())
+        }
+        fn flush(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn a_line_says_done_total_rate_and_eta() {
+        let l = line(
+            "train",
+            250,
+            1000,
+            "steps",
+            250,
+            Duration::from_secs(50),
+            "loss 0.1",
+        );
+        assert_eq!(
+            l,
+            "train: 250/1000 steps (25.0 %), 5.0 steps/s, ETA 2m30s · loss 0.1"
+        );
+        // No work timed yet: no rate, unknown ETA.
+        let l = line("embed", 0, 10, "frames", 0, Duration::ZERO, "");
+        assert_eq!(l, "embed: 0/10 frames (0.0 %), 0.0 frames/s, ETA ?");
+    }
+
+    #[test]
+    fn durations_read_as_hours_minutes_seconds() {
+        assert_eq!(duration(12.4), "12s");
+        assert_eq!(duration(247.0), "4m07s");
+        assert_eq!(duration(3900.0), "1h05m");
+        assert_eq!(duration(-3.0), "0s");
+    }
+
+    #[test]
+    fn a_log_meter_prints_plain_lines_and_a_last_one() {
+        let buf = Shared::default();
+        let m = Meter::lines(
+            "bench",
+            3,
+            "episodes",
+            Box::new(buf.clone()),
+            Duration::ZERO,
+        );
+        m.inc(1);
+        m.set_message("success 1/1".into());
+        m.inc(2);
+        m.finish();
+        let text = String::from_utf8(buf.0.lock().unwrap().clone()).unwrap();
+        let lines: Vec<&str> = text.lines().collect();
+        assert_eq!(lines.len(), 4, "{text}");
+        assert!(
+            lines[0].starts_with("bench: 1/3 episodes (33.3 %)"),
+            "{text}"
+        );
+        assert!(
+            lines[3].starts_with("bench: 3/3 episodes (100.0 %)"),
+            "{text}"
+        );
+        assert!(lines[3].ends_with("· success 1/1"), "{text}");
+        assert!(!text.contains('\u{1b}'), "escape codes in a log: {text:?}");
+    }
+
+    #[test]
+    fn a_log_meter_prints_at_most_once_per_interval() {
+        let buf = Shared::default();
+        let m = Meter::lines(
+            "collect",
+            100,
+            "frames",
+            Box::new(buf.clone()),
+            Duration::from_secs(3600),
+        );
+        for _ in 0..100 {
+            m.inc(1);
+        }
+        assert!(
+            buf.0.lock().unwrap().is_empty(),
+            "printed before the interval"
+        );
+        m.finish();
+        let text = String::from_utf8(buf.0.lock().unwrap().clone()).unwrap();
+        assert_eq!(text.lines().count(), 1);
+        assert!(text.starts_with("collect: 100/100 frames"));
+    }
+
+    #[test]
+    fn rebase_measures_the_rate_from_the_resumed_position() {
+        let buf = Shared::default();
+        let m = Meter::lines(
+            "train",
+            100,
+            "steps",
+            Box::new(buf.clone()),
+            Duration::from_secs(3600),
+        );
+        m.set_position(90);
+        m.rebase();
+        m.finish();
+        let text = String::from_utf8(buf.0.lock().unwrap().clone()).unwrap();
+        // No step done since the rebase: the 90 resumed steps give no rate.
+        assert!(text.contains("0.0 steps/s, ETA ?"), "{text}");
+    }
+
+    #[test]
+    fn a_hidden_meter_accepts_everything() {
+        let m = Meter::hidden();
+        m.set_position(5);
+        m.inc(1);
+        m.set_message("x".into());
+        m.rebase();
+        m.finish();
+    }
+}
