@@ -18,11 +18,8 @@ use indicatif::{ProgressBar, ProgressStyle};
 /// How often a meter writing to a log prints a line.
 pub const LOG_EVERY: Duration = Duration::from_secs(10);
 
-/// A progress meter over `len` units of work.
+/// A progress meter over a known amount of work.
 pub struct Meter {
-    label: String,
-    unit: String,
-    len: u64,
     out: Out,
 }
 
@@ -38,6 +35,9 @@ enum Out {
 
 /// The state of a meter that writes plain lines.
 struct Lines {
+    label: String,
+    unit: String,
+    len: u64,
     sink: Box<dyn Write + Send>,
     every: Duration,
     pos: u64,
@@ -61,12 +61,7 @@ impl Meter {
 
     /// A meter that shows nothing.
     pub fn hidden() -> Self {
-        Self {
-            label: String::new(),
-            unit: String::new(),
-            len: 0,
-            out: Out::Hidden,
-        }
+        Self { out: Out::Hidden }
     }
 
     /// A meter that writes plain lines to `sink`, at most one per `every`
@@ -80,10 +75,10 @@ impl Meter {
     ) -> Self {
         let now = Instant::now();
         Self {
-            label: label.into(),
-            unit: unit.into(),
-            len,
             out: Out::Lines(Mutex::new(Lines {
+                label: label.into(),
+                unit: unit.into(),
+                len,
                 sink,
                 every,
                 pos: 0,
@@ -102,19 +97,14 @@ impl Meter {
             ))
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
         );
-        Self {
-            label: label.into(),
-            unit: unit.into(),
-            len,
-            out: Out::Bar(bar),
-        }
+        Self { out: Out::Bar(bar) }
     }
 
     /// Moves to `pos` (e.g. where a resumed job starts).
     pub fn set_position(&self, pos: u64) {
         match &self.out {
             Out::Bar(b) => b.set_position(pos),
-            Out::Lines(l) => self.update(l, |s| s.pos = pos),
+            Out::Lines(l) => update(l, |s| s.pos = pos),
             Out::Hidden => {}
         }
     }
@@ -123,7 +113,7 @@ impl Meter {
     pub fn inc(&self, n: u64) {
         match &self.out {
             Out::Bar(b) => b.inc(n),
-            Out::Lines(l) => self.update(l, |s| s.pos += n),
+            Out::Lines(l) => update(l, |s| s.pos += n),
             Out::Hidden => {}
         }
     }
@@ -132,7 +122,7 @@ impl Meter {
     pub fn set_message(&self, msg: String) {
         match &self.out {
             Out::Bar(b) => b.set_message(msg),
-            Out::Lines(l) => self.update(l, |s| s.msg = msg),
+            Out::Lines(l) => update(l, |s| s.msg = msg),
             Out::Hidden => {}
         }
     }
@@ -155,36 +145,40 @@ impl Meter {
         match &self.out {
             Out::Bar(b) => b.finish_and_clear(),
             Out::Lines(l) => {
-                let mut s = l.lock().unwrap_or_else(|e| e.into_inner());
-                self.print(&mut s, Instant::now());
+                l.lock()
+                    .unwrap_or_else(|e| e.into_inner())
+                    .print(Instant::now());
             }
             Out::Hidden => {}
         }
     }
+}
 
-    fn update(&self, l: &Mutex<Lines>, f: impl FnOnce(&mut Lines)) {
-        let mut s = l.lock().unwrap_or_else(|e| e.into_inner());
-        f(&mut s);
-        let now = Instant::now();
-        if now.duration_since(s.last_print) >= s.every {
-            self.print(&mut s, now);
-        }
+/// Applies `f` to a log meter's state, and prints a line if one is due.
+fn update(l: &Mutex<Lines>, f: impl FnOnce(&mut Lines)) {
+    let mut s = l.lock().unwrap_or_else(|e| e.into_inner());
+    f(&mut s);
+    let now = Instant::now();
+    if now.duration_since(s.last_print) >= s.every {
+        s.print(now);
     }
+}
 
-    fn print(&self, s: &mut Lines, now: Instant) {
+impl Lines {
+    fn print(&mut self, now: Instant) {
         let line = line(
             &self.label,
-            s.pos,
+            self.pos,
             self.len,
             &self.unit,
-            s.pos.saturating_sub(s.base.1),
-            now.duration_since(s.base.0),
-            &s.msg,
+            self.pos.saturating_sub(self.base.1),
+            now.duration_since(self.base.0),
+            &self.msg,
         );
         // A log that cannot be written to must not stop the work.
-        let _ = writeln!(s.sink, "{line}");
-        let _ = s.sink.flush();
-        s.last_print = now;
+        let _ = writeln!(self.sink, "{line}");
+        let _ = self.sink.flush();
+        self.last_print = now;
     }
 }
 

@@ -6,6 +6,7 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
+use meter::Meter;
 use sim::carla::{ImportOptions, PlannerGraph, RouteShape};
 use sim::map::{Canvas, MapOptions};
 use sim::render::Renderer;
@@ -407,11 +408,6 @@ enum TownCmd {
     },
 }
 
-/// A progress meter on stderr (a bar on a terminal, plain lines in a log).
-fn progress(label: &str, len: u64, unit: &str) -> meter::Meter {
-    meter::Meter::new(label, len, unit)
-}
-
 fn write_gif(path: &std::path::Path, frames: &[image::RgbaImage]) -> Result<()> {
     let mut bytes = Vec::new();
     {
@@ -574,7 +570,7 @@ fn main() -> Result<()> {
             });
             let mut gif_frames = Vec::new();
             let mut monitor = Monitor::default();
-            let bar = progress("run", frames, "frames");
+            let bar = Meter::new("run", frames, "frames");
             let started = std::time::Instant::now();
             for _ in 0..frames {
                 let m = world.step(Control {
@@ -838,7 +834,7 @@ fn main() -> Result<()> {
             });
             let workers = workers
                 .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-            let bar = progress("collect", cfg.target_frames(), "frames");
+            let bar = Meter::new("collect", cfg.target_frames(), "frames");
             let first = std::sync::atomic::AtomicBool::new(true);
             let report = sim::collect::collect(&cfg, &out, workers, &|pos, _| {
                 bar.set_position(pos);
@@ -885,7 +881,7 @@ fn main() -> Result<()> {
             DatasetCmd::Verify { dir } => {
                 let files = sim::dataset::episodes(&dir)
                     .with_context(|| format!("reading {}", dir.display()))?;
-                let bar = progress("verify", files.len() as u64, "episodes");
+                let bar = Meter::new("verify", files.len() as u64, "episodes");
                 let started = std::time::Instant::now();
                 let r = sim::dataset::verify(&dir, &|_| bar.inc(1))?;
                 bar.finish();
@@ -932,7 +928,7 @@ fn main() -> Result<()> {
             } => {
                 let files = sim::dataset::episodes(&dir)
                     .with_context(|| format!("reading {}", dir.display()))?;
-                let bar = progress("export", files.len() as u64, "episodes");
+                let bar = Meter::new("export", files.len() as u64, "episodes");
                 let (eps, frames) = sim::dataset::coil::export(&dir, &out, &|_| bar.inc(1))?;
                 bar.finish();
                 writeln!(
@@ -948,7 +944,7 @@ fn main() -> Result<()> {
             seed,
         } => {
             let town = Arc::new(load_town(&traffic.town)?);
-            let bar = progress("expert", routes as u64, "routes");
+            let bar = Meter::new("expert", routes as u64, "routes");
             let out = sim::expert::eval::evaluate(
                 &town,
                 traffic.vehicles,

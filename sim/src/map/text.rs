@@ -5,7 +5,12 @@ use tiny_skia::{Color, Paint, Pixmap, Rect, Transform};
 
 /// Width in pixels of `text` at `scale`.
 pub fn width(text: &str, scale: f32) -> f32 {
-    drawable(text).chars().count() as f32 * 8.0 * scale
+    span(drawable(text).chars().count(), scale)
+}
+
+/// Width in pixels of `n` glyphs at `scale`.
+fn span(n: usize, scale: f32) -> f32 {
+    n as f32 * 8.0 * scale
 }
 
 /// `text` in the characters the 8×8 fonts have: the typographic symbols
@@ -39,20 +44,21 @@ fn glyph(ch: char) -> Option<[u8; 8]> {
 
 /// Draws `text` with its top-left corner at (x, y), on a light box for legibility.
 pub fn draw(pm: &mut Pixmap, text: &str, x: f32, y: f32, scale: f32, color: Color, boxed: bool) {
+    let text = drawable(text);
     let mut paint = Paint::default();
     if boxed {
         paint.set_color(Color::from_rgba8(255, 255, 255, 200));
         if let Some(r) = Rect::from_xywh(
             x - scale,
             y - scale,
-            width(text, scale) + 2.0 * scale,
+            span(text.chars().count(), scale) + 2.0 * scale,
             10.0 * scale,
         ) {
             pm.fill_rect(r, &paint, Transform::identity(), None);
         }
     }
     paint.set_color(color);
-    for (i, ch) in drawable(text).chars().enumerate() {
+    for (i, ch) in text.chars().enumerate() {
         let Some(glyph) = glyph(ch) else {
             continue;
         };
