@@ -235,6 +235,13 @@ mod tests {
     #[derive(Clone, Default)]
     struct Shared(Arc<Mutex<Vec<u8>>>);
 
+    impl Shared {
+        /// Everything written so far.
+        fn text(&self) -> String {
+            String::from_utf8(self.0.lock().unwrap().clone()).unwrap()
+        }
+    }
+
     impl Write for Shared {
         fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
             self.0.lock().unwrap().extend_from_slice(b);
@@ -287,7 +294,7 @@ mod tests {
         m.set_message("success 1/1".into());
         m.inc(2);
         m.finish();
-        let text = String::from_utf8(buf.0.lock().unwrap().clone()).unwrap();
+        let text = buf.text();
         let lines: Vec<&str> = text.lines().collect();
         assert_eq!(lines.len(), 4, "{text}");
         assert!(
@@ -315,12 +322,9 @@ mod tests {
         for _ in 0..100 {
             m.inc(1);
         }
-        assert!(
-            buf.0.lock().unwrap().is_empty(),
-            "printed before the interval"
-        );
+        assert!(buf.text().is_empty(), "printed before the interval");
         m.finish();
-        let text = String::from_utf8(buf.0.lock().unwrap().clone()).unwrap();
+        let text = buf.text();
         assert_eq!(text.lines().count(), 1);
         assert!(text.starts_with("collect: 100/100 frames"));
     }
@@ -338,7 +342,7 @@ mod tests {
         m.set_position(90);
         m.rebase();
         m.finish();
-        let text = String::from_utf8(buf.0.lock().unwrap().clone()).unwrap();
+        let text = buf.text();
         // No step done since the rebase: the 90 resumed steps give no rate.
         assert!(text.contains("0.0 steps/s, ETA ?"), "{text}");
     }
