@@ -16,6 +16,7 @@
 //! - [`train`]: the training loop, its profiles, metrics and plots.
 //! - [`embed`]: the squeeze network's embeddings, computed once and cached.
 //! - [`policy`]: a trained network as a [`sim::driver::Driver`].
+//! - [`probe`]: open-loop go/stop decisions by situation, beside the expert's.
 //! - [`ship`]: a trained run reduced to its driving weights under `models/`.
 //! - [`bench`]: training-step and inference speed.
 
@@ -27,6 +28,7 @@ pub mod loss;
 pub mod model;
 pub mod optim;
 pub mod policy;
+pub mod probe;
 pub mod ship;
 pub mod train;
 

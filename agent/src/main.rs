@@ -64,6 +64,29 @@ enum Cmd {
         #[arg(long)]
         note: Vec<String>,
     },
+    /// Open loop, by situation: how often each network goes where the
+    /// expert goes (standing at a light, starting off, moving), and how
+    /// well a mimic network's intentions embedding matches the squeeze
+    /// network's there.
+    Probe {
+        /// Networks: shipped names (squeeze, sam, sam-nm) or run
+        /// directories; a squeeze network among them is the reference for
+        /// the intentions embedding.
+        #[arg(required = true)]
+        nets: Vec<String>,
+        /// Dataset directory (e.g. data/val).
+        #[arg(long)]
+        data: PathBuf,
+        /// Hours of it (default: all).
+        #[arg(long)]
+        hours: Option<f64>,
+        /// Which checkpoint of each run: stale, best or last.
+        #[arg(long, value_enum, default_value = "stale")]
+        checkpoint: Pick,
+        /// Frames per network call.
+        #[arg(long, default_value_t = 64)]
+        batch: usize,
+    },
     /// Time training steps and batch-1 inference.
     Bench {
         /// Settings whose backbone and batch are timed.
@@ -198,6 +221,13 @@ fn main() -> Result<()> {
             );
             Ok(())
         }
+        Cmd::Probe {
+            nets,
+            data,
+            hours,
+            checkpoint,
+            batch,
+        } => probe_cmd(&nets, &data, hours, checkpoint, batch, device),
         Cmd::Bench {
             profile,
             batch,
@@ -277,6 +307,49 @@ fn train_cmd(a: TrainArgs, device: tch::Device) -> Result<()> {
         if s.stopped { ", stopped early" } else { "" }
     );
     println!("run: {}", a.out.display());
+    Ok(())
+}
+
+fn probe_cmd(
+    nets: &[String],
+    data: &std::path::Path,
+    hours: Option<f64>,
+    pick: Pick,
+    batch: usize,
+    device: tch::Device,
+) -> Result<()> {
+    let ds = Dataset::open(data, hours)?;
+    let models = nets
+        .iter()
+        .map(|n| {
+            let dir = if std::path::Path::new(n).is_dir() {
+                PathBuf::from(n)
+            } else {
+                agent::ship::shipped_dir(&format!("{n}-cpu"))
+            };
+            let (cfg, model, _) = train::RunDir(dir.clone())
+                .load_model(device, pick)
+                .with_context(|| format!("loading network '{n}' from {}", dir.display()))?;
+            Ok((n.clone(), model, cfg.net == NetKind::Mimic))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let refs: Vec<agent::probe::Probed> = models
+        .iter()
+        .map(|(name, model, mimics)| agent::probe::Probed {
+            name,
+            model,
+            mimics: *mimics,
+        })
+        .collect();
+    let report = agent::probe::probe(&refs, &ds, batch, device, true)?;
+    println!(
+        "{} frames of {} ({:.2} h); standing = slower than {} m/s; goes = throttle > 0.05 and > brake after post-processing\n",
+        ds.len(),
+        data.display(),
+        ds.hours(),
+        agent::probe::STANDING
+    );
+    print!("{}", report.markdown());
     Ok(())
 }
 
