@@ -1,2 +1,4 @@
-//! Build script: libtorch link settings (see link.rs).
-include!("link.rs");
+//! Build script: libtorch link settings (see the torch-link crate).
+fn main() {
+    torch_link::emit();
+}

@@ -14,42 +14,10 @@ use crate::Error;
 use crate::checkpoint;
 use crate::data::loader::read_batch;
 use crate::data::{Dataset, Needs};
-use crate::loss;
 use crate::model::{Arch, Model};
 use crate::train::{Pick, RunDir};
 
-/// Embeddings of a dataset's frames, by global index, on the CPU.
-#[derive(Debug)]
-pub struct Embeddings {
-    /// (N, 512) perception.
-    pub p: Tensor,
-    /// (N, 128) speed.
-    pub m: Tensor,
-    /// (N, 128) intentions.
-    pub i: Tensor,
-}
-
-impl Embeddings {
-    /// Frames covered.
-    pub fn len(&self) -> usize {
-        self.p.size()[0] as usize
-    }
-
-    /// True when empty.
-    pub fn is_empty(&self) -> bool {
-        self.len() == 0
-    }
-
-    /// The rows of `index` as loss targets on `device`.
-    pub fn select(&self, index: &Tensor, device: Device) -> loss::Embeddings {
-        let pick = |t: &Tensor| t.index_select(0, index).to_device(device);
-        loss::Embeddings {
-            p: pick(&self.p),
-            m: pick(&self.m),
-            i: pick(&self.i),
-        }
-    }
-}
+pub use crate::loss::Embeddings;
 
 /// Runs `model` (a squeeze network) over every frame of `ds`.
 pub fn compute(

@@ -18,9 +18,8 @@
 //! - [`policy`]: a trained network as a [`sim::driver::Driver`].
 //! - [`probe`]: open-loop go/stop decisions by situation, beside the expert's.
 //! - [`ship`]: a trained run reduced to its driving weights under `models/`.
-//! - [`bench`]: training-step and inference speed.
+//! - [`speed`]: training-step and inference speed (`agent bench`).
 
-pub mod bench;
 pub mod checkpoint;
 pub mod data;
 pub mod embed;
@@ -30,6 +29,7 @@ pub mod optim;
 pub mod policy;
 pub mod probe;
 pub mod ship;
+pub mod speed;
 pub mod train;
 
 use std::path::PathBuf;

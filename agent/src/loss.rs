@@ -1,6 +1,6 @@
 //! The original's losses (`sam-driving` `network/loss.py`, `coil_core/train.py`).
 
-use tch::{Kind, Tensor};
+use tch::{Device, Kind, Tensor};
 
 use crate::model::{Output, SPEED_FACTOR};
 
@@ -26,7 +26,9 @@ pub struct Targets {
     pub speed: Tensor,
 }
 
-/// The squeeze network's embeddings of the same frames, the mimic targets.
+/// The squeeze network's embeddings of frames (`P*`, `M*`, `I*`), row by
+/// row: of a whole dataset as [`crate::embed`] caches them, or of one
+/// batch as the mimic loss's targets.
 #[derive(Debug)]
 pub struct Embeddings {
     /// (N, 512) perception.
@@ -35,6 +37,29 @@ pub struct Embeddings {
     pub m: Tensor,
     /// (N, 128) intentions.
     pub i: Tensor,
+}
+
+impl Embeddings {
+    /// Rows (frames) held.
+    pub fn len(&self) -> usize {
+        self.p.size()[0] as usize
+    }
+
+    /// True when empty.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The rows of `index` (e.g. a batch's global frame indices) on
+    /// `device`.
+    pub fn select(&self, index: &Tensor, device: Device) -> Embeddings {
+        let pick = |t: &Tensor| t.index_select(0, index).to_device(device);
+        Embeddings {
+            p: pick(&self.p),
+            m: pick(&self.m),
+            i: pick(&self.i),
+        }
+    }
 }
 
 /// The loss and its parts (scalars, for logging).

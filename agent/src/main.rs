@@ -4,10 +4,10 @@
 use std::io::IsTerminal;
 use std::path::PathBuf;
 
-use agent::bench::{self, Precision};
 use agent::data::Dataset;
 use agent::embed;
 use agent::model::Arch;
+use agent::speed::{self, Precision};
 use agent::train::{self, MimicTargets, NetKind, Options, Pick, Profile, TrainConfig};
 use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand};
@@ -380,7 +380,7 @@ fn bench_cmd(
     };
     for arch in archs {
         for &p in precisions {
-            let t = bench::train_step(config(arch), n, device, p, iters);
+            let t = speed::train_step(config(arch), n, device, p, iters);
             println!(
                 "{:<9} {:<6} {:>15.1} {:>22}",
                 format!("{arch:?}"),
@@ -397,7 +397,7 @@ fn bench_cmd(
     for arch in archs {
         for &p in precisions.iter().filter(|&&p| p != Precision::Mixed) {
             for &b in infer_batches {
-                let ms = bench::inference(config(arch), device, p, b, iters * 4);
+                let ms = speed::inference(config(arch), device, p, b, iters * 4);
                 println!(
                     "{:<9} {:<6} {:>6} {:>10.2} {:>10.3} {:>9.0}",
                     format!("{arch:?}"),

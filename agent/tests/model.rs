@@ -3,9 +3,9 @@
 
 mod common;
 
-use agent::bench::{random_input, random_targets};
 use agent::loss::{self, Embeddings, Targets};
 use agent::model::{Arch, Backbone, Depth, Input, Model, ModelConfig, Output, ResNet, one_hot};
+use agent::speed::{random_input, random_targets};
 use common::{one_thread, tiny_model};
 use tch::{Device, Kind, Tensor};
 

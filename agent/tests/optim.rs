@@ -5,10 +5,10 @@ mod common;
 
 use std::collections::BTreeMap;
 
-use agent::bench::{random_input, random_targets};
 use agent::loss::{self, Embeddings};
 use agent::model::{Arch, Model};
 use agent::optim::Optimizer;
+use agent::speed::{random_input, random_targets};
 use agent::train::Precision;
 use common::{one_thread, tiny_model};
 use tch::{Device, Kind, Tensor};

@@ -47,7 +47,7 @@ fn checkpoint_round_trip_keeps_outputs_and_refuses_other_networks() {
         .load_model(Device::Cpu, Pick::Stale)
         .unwrap();
     assert_eq!(p.step, 3);
-    let input = agent::bench::random_input(cfg.net.arch(), 2, Device::Cpu);
+    let input = agent::speed::random_input(cfg.net.arch(), 2, Device::Cpu);
     let (oa, ob) = (
         a.net.forward_t(&input, false),
         b.net.forward_t(&input, false),
@@ -265,7 +265,7 @@ fn a_shipped_network_is_the_run_without_its_optimizer() {
     let (_, a, pa) = RunDir(run).load_model(Device::Cpu, Pick::Best).unwrap();
     let (_, b, pb) = shipped.load_model(Device::Cpu, Pick::Stale).unwrap();
     assert_eq!(pa.step, pb.step);
-    let input = agent::bench::random_input(cfg.net.arch(), 2, Device::Cpu);
+    let input = agent::speed::random_input(cfg.net.arch(), 2, Device::Cpu);
     assert!(
         a.net
             .forward_t(&input, false)

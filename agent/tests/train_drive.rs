@@ -109,7 +109,7 @@ fn a_network_sees_the_same_frame_when_training_and_when_driving() {
         // numbers as 32-bit floats, which is what the networks take).
         assert_eq!(command, f.command, "frame {i}: command");
         assert_eq!(obs.speed as f32, f.speed as f32, "frame {i}: speed");
-        let ints = |x: sim::expert::Intentions| x.to_array().map(|v| v as f32);
+        let ints = |x: sim::driver::Intentions| x.to_array().map(|v| v as f32);
         assert_eq!(
             ints(obs.intentions),
             ints(f.intentions),

@@ -8,17 +8,21 @@
 //! - [`suite`]: suites as RON data (`suites/*.ron`).
 //! - [`judge`]: the per-frame rules (arrival, timeout, collisions, lights,
 //!   lane and off-road infractions).
+//! - [`episode`]: one episode under way with its judge, shared by the
+//!   runners and the video replay; the towns and weathers they load.
 //! - [`runner`]: episodes in parallel, one world per worker.
 //! - [`lockstep`]: episodes side by side in batch slots, one batched
 //!   driver call per frame (how networks are benchmarked).
 //! - [`record`]: `episodes.jsonl`, appended per episode, resumable.
 //! - [`table`]: success tables `mean ± std` over repetitions, km per
 //!   infraction.
-//! - [`driver`]: `--driver` values.
+//! - [`driver_spec`]: `--driver` values, and the driver each one makes.
 //! - [`published`]: the paper's numbers.
+//! - [`tape`]: what a video keeps of an episode as it runs.
 //! - [`video`]: bird's-eye and camera GIFs of chosen episodes.
 
-pub mod driver;
+pub mod driver_spec;
+pub mod episode;
 pub mod judge;
 pub mod lockstep;
 pub mod published;
@@ -26,4 +30,5 @@ pub mod record;
 pub mod runner;
 pub mod suite;
 pub mod table;
+pub mod tape;
 pub mod video;

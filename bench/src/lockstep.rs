@@ -24,14 +24,15 @@ use std::time::{Duration, Instant};
 
 use sim::Command;
 use sim::driver::{BatchDriver, EpisodeInfo, Observation};
-use sim::expert::{Intentions, Waypoints};
+use sim::driver::{Intentions, Waypoints};
 use sim::render::{CameraImage, Renderer, TownScene};
 use sim::world::Control;
 
+use crate::episode::{Assets, RunError, Running};
 use crate::record::{EpisodeRecord, EpisodeSpec, Results};
-use crate::runner::{Assets, RunError, Running};
 use crate::suite::Suite;
-use crate::video::{Tape, Videos};
+use crate::tape::Tape;
+use crate::video::Videos;
 
 /// Where the lockstep run's time went, summed over all frames (worker
 /// times over all workers).

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
-use bench::driver::DriverSpec;
+use bench::driver_spec::DriverSpec;
 use bench::lockstep;
 use bench::published;
 use bench::record::{self, EpisodeRecord, Results};

@@ -4,7 +4,6 @@
 //! are deterministic, so the replay is the episode — and only for the
 //! episodes asked for (`--videos failures` by default).
 
-use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -15,10 +14,12 @@ use sim::map::{Canvas, MapOptions};
 use sim::render::{CameraImage, Renderer, TownScene};
 use sim::weather::Weather;
 
+use crate::episode::{Camera, RunError, Running};
 use crate::judge::End;
 use crate::record::EpisodeRecord;
-use crate::runner::{Camera, EpisodeSpec, RunError, Running};
+use crate::record::EpisodeSpec;
 use crate::suite::Suite;
+use crate::tape::Tape;
 
 /// Which episodes get videos.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -41,10 +42,6 @@ impl Videos {
         }
     }
 }
-
-/// Frames kept: the last 30 s at 2 frames per second.
-const KEEP: usize = 60;
-const EVERY: u64 = 5;
 
 fn ending(r: &EpisodeRecord) -> String {
     let what = match r.end {
@@ -99,58 +96,7 @@ pub fn stem(r: &EpisodeRecord) -> String {
     )
 }
 
-fn write_gif(path: &Path, frames: &[RgbaImage]) -> Result<(), RunError> {
-    let mut bytes = Vec::new();
-    {
-        let mut enc = image::codecs::gif::GifEncoder::new_with_speed(&mut bytes, 20);
-        let err = |e: image::ImageError| RunError::Setup(format!("{}: {e}", path.display()));
-        enc.set_repeat(image::codecs::gif::Repeat::Infinite)
-            .map_err(err)?;
-        for (k, f) in frames.iter().enumerate() {
-            // Half a second per frame; the last holds for 3 s.
-            let ms = if k + 1 == frames.len() { 3000 } else { 500 };
-            enc.encode_frame(image::Frame::from_parts(
-                f.clone(),
-                0,
-                0,
-                image::Delay::from_numer_denom_ms(ms, 1),
-            ))
-            .map_err(err)?;
-        }
-    }
-    sim::fsutil::write_atomic(path, &bytes)
-        .map_err(|e| RunError::Setup(format!("{}: {e}", path.display())))
-}
-
-/// What a video needs of an episode as it runs: every fifth frame's
-/// measurements, command and camera image, the last 30 s of them. Cheap
-/// to keep beside every episode of a lockstep batch (no drawing until the
-/// episode ends and its video is wanted).
-#[derive(Default)]
-pub struct Tape {
-    frames: VecDeque<(sim::world::Measurements, sim::Command)>,
-    cams: VecDeque<CameraImage>,
-}
-
 impl Tape {
-    /// Takes the frame just stepped, if it is one the video shows.
-    pub fn frame(&mut self, ep: &sim::episode::Episode, cam: Option<&CameraImage>) {
-        let m = ep.world().measurements();
-        if !m.frame.is_multiple_of(EVERY) {
-            return;
-        }
-        self.frames.push_back((m.clone(), ep.command()));
-        if let Some(cam) = cam {
-            self.cams.push_back(cam.clone());
-        }
-        while self.frames.len() > KEEP {
-            self.frames.pop_front();
-        }
-        while self.cams.len() > KEEP {
-            self.cams.pop_front();
-        }
-    }
-
     /// Draws and writes `<stem>_map.gif` and `<stem>_camera.gif` into
     /// `dir`; `ep` is the episode as it ended.
     pub fn write(
@@ -202,7 +148,9 @@ impl Tape {
                 continue;
             }
             let p = dir.join(format!("{s}_{name}.gif"));
-            write_gif(&p, &frames)?;
+            // Half a second per frame; the ending holds for 3 s.
+            sim::fsutil::write_gif(&p, &frames, 500, 3000)
+                .map_err(|e| RunError::Setup(format!("{}: {e}", p.display())))?;
             out.push(p);
         }
         Ok(out)

@@ -1,7 +1,7 @@
 //! Lockstep batches: the same episodes, the same records as one episode
 //! per worker; reproducible; a killed run resumes.
 
-use bench::driver::DriverSpec;
+use bench::driver_spec::DriverSpec;
 use bench::lockstep;
 use bench::record::{self, EpisodeRecord, Results};
 use bench::runner::{self, Filter};

@@ -2,7 +2,7 @@
 //! a killed run resumes without re-running what is done, and the tables
 //! are computed as the paper computes them.
 
-use bench::driver::DriverSpec;
+use bench::driver_spec::DriverSpec;
 use bench::judge::{Counts, End};
 use bench::record::{self, EpisodeKey, EpisodeRecord, EpisodeSpec, Results};
 use bench::runner::{self, Filter};

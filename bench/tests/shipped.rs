@@ -6,7 +6,7 @@
 //! this test holds only what they do now: the file loads by name and the
 //! episode runs to its end without an error.
 
-use bench::driver::{DriverSpec, SHIPPED};
+use bench::driver_spec::{DriverSpec, SHIPPED};
 use bench::record::{self, Results};
 use bench::runner::{self, Filter};
 use bench::suite::Suite;

@@ -7,8 +7,7 @@ use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
 
-use crate::driver::{EpisodeInfo, Observation};
-use crate::expert::{self, Intentions, Waypoints};
+use crate::driver::{self, EpisodeInfo, Intentions, Observation, Waypoints};
 use crate::geom::dir_of;
 use crate::render::CameraImage;
 use crate::route::{self, Command, Route, RouteError};
@@ -166,11 +165,11 @@ impl Episode {
     }
     /// The route's waypoints ahead of the ego.
     pub fn waypoints(&self) -> Waypoints {
-        expert::waypoints(&self.world, &self.route, self.progress)
+        driver::waypoints(&self.world, &self.route, self.progress)
     }
     /// The stop intentions of this frame.
     pub fn intentions(&self, wp: &Waypoints) -> Intentions {
-        expert::intentions(&self.world, &self.route, self.progress, wp)
+        driver::intentions(&self.world, &self.route, self.progress, wp)
     }
 
     /// What a driver sees now.

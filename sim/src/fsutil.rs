@@ -24,3 +24,36 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     }
     std::fs::rename(&tmp, path)
 }
+
+/// Writes `frames` as a looping GIF to `path` (atomically, as
+/// [`write_atomic`]): each frame shown `frame_ms`, the last `last_ms` (a
+/// video's ending can hold while the rest plays at its own pace).
+pub fn write_gif(
+    path: &Path,
+    frames: &[image::RgbaImage],
+    frame_ms: u32,
+    last_ms: u32,
+) -> std::io::Result<()> {
+    use image::codecs::gif::{GifEncoder, Repeat};
+    let mut bytes = Vec::new();
+    {
+        let mut enc = GifEncoder::new_with_speed(&mut bytes, 20);
+        enc.set_repeat(Repeat::Infinite)
+            .map_err(std::io::Error::other)?;
+        for (k, f) in frames.iter().enumerate() {
+            let ms = if k + 1 == frames.len() {
+                last_ms
+            } else {
+                frame_ms
+            };
+            enc.encode_frame(image::Frame::from_parts(
+                f.clone(),
+                0,
+                0,
+                image::Delay::from_numer_denom_ms(ms, 1),
+            ))
+            .map_err(std::io::Error::other)?;
+        }
+    }
+    write_atomic(path, &bytes)
+}

@@ -1,9 +1,32 @@
 //! # sim — samdrive's town driving simulator
 //!
-//! Towns rebuilt from CARLA 0.8.4's road graphs ([`town`], imported by
-//! [`carla`]), the geometry queries the expert and the benchmarks ask of
-//! them, route planning with CARLA's navigation commands ([`route`]), the
-//! benchmarks' pose lists ([`suite`]) and bird's-eye maps ([`map`]).
+//! Everything a driving policy is trained and judged in, without CARLA. A
+//! frame flows world → camera → observation → driver → control → world,
+//! and the episode records what the judge needs. The modules, lowest
+//! first (each uses only those above it in this list):
+//!
+//! - [`geom`]: polylines, arcs and oriented boxes.
+//! - [`data_error`], [`fsutil`], [`assets`]: errors that name file, line
+//!   and field; writes that never leave half a file; where the data lives.
+//! - [`town`]: the validated road network and scenery, and the geometry
+//!   queries asked of it.
+//! - [`route`]: route planning over the lane graph and CARLA's navigation
+//!   commands; [`suite`]: the benchmarks' pose lists; [`carla`]: the
+//!   importer of CARLA 0.8.4's planner graphs into town files.
+//! - [`weather`]: CARLA's 14 weather presets as data.
+//! - [`world`]: the simulated world — ego car, traffic, pedestrians,
+//!   lights, physics — in fixed 0.1 s frames.
+//! - [`camera`] (the projection) and [`render`] (the off-screen wgpu
+//!   camera: RGB and segmentation); [`map`]: bird's-eye pictures.
+//! - [`driver`]: the interface every driver implements and the
+//!   observation it is given, with the rule-computed stop intentions and
+//!   waypoints.
+//! - [`episode`]: one driving episode — world, route, progress,
+//!   infractions.
+//! - [`expert`]: the rule-based expert and its noise, and its evaluation
+//!   over random routes.
+//! - [`dataset`] (the training set on disk) and [`collect`] (the
+//!   collector that writes it).
 
 pub mod assets;
 pub mod camera;

@@ -1,7 +1,7 @@
 //! The episode file format: round trips, checksums, damage.
 
 use sim::dataset::{EpisodeMeta, EpisodeReader, EpisodeWriter, Frame, file::partial_path};
-use sim::expert::Intentions;
+use sim::driver::Intentions;
 use sim::route::Command;
 use sim::world::Control;
 

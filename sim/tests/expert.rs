@@ -4,7 +4,8 @@
 mod common;
 
 use sim::driver::Driver;
-use sim::expert::{Expert, Intentions, intentions, waypoints};
+use sim::driver::{Intentions, intentions, waypoints};
+use sim::expert::Expert;
 use sim::route::{Route, plan};
 use sim::town::Town;
 use sim::world::{Control, LightState, World};

@@ -8,7 +8,7 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use sim::Command;
 use sim::dataset::{EpisodeMeta, EpisodeWriter, Frame};
-use sim::expert::Intentions;
+use sim::driver::Intentions;
 use sim::world::Control;
 
 use crate::Error;

@@ -4,17 +4,19 @@
 //! - [`flat`]: a model's trainable variables as views into one buffer.
 //! - [`adam`]: Adam over that buffer, its moments saved in checkpoints.
 //! - [`mixed`]: the bfloat16 copy that runs the passes.
+//! - [`precision`]: the numeric formats a run trains in.
 
 pub mod adam;
 pub mod flat;
 pub mod mixed;
+pub mod precision;
 
 pub use adam::Adam;
 pub use flat::{Flat, Slot};
 pub use mixed::Compute;
+pub use precision::Precision;
 
 use crate::model::{Model, Network};
-use crate::train::Precision;
 
 /// Adam, and the network the passes run through.
 #[derive(Debug)]

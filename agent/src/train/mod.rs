@@ -29,8 +29,7 @@ use crate::Error;
 use crate::checkpoint::{self, Pending, Progress};
 use crate::data::loader::{Loader, read_batch};
 use crate::data::{Dataset, Needs};
-use crate::embed::Embeddings;
-use crate::loss::{self, Embeddings as Targets};
+use crate::loss::{self, Embeddings};
 use crate::model::Model;
 use crate::optim::{Adam, Optimizer};
 use metrics::Record;
@@ -443,7 +442,7 @@ impl<'a> ValSet<'a> {
             let (input, targets) = b.to_device(device);
             tch::no_grad(|| {
                 let out = model.net.forward_t(&input, false);
-                let emb: Option<Targets> =
+                let emb: Option<Embeddings> =
                     self.embeddings.map(|e| e.select(&b.index_tensor(), device));
                 sums.add(&loss::validation(&out, &targets, emb.as_ref()));
             });

@@ -16,7 +16,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::expert::Intentions;
+use crate::driver::Intentions;
 use crate::route::Command;
 use crate::world::Control;
 

@@ -2,7 +2,7 @@
 //! speed target from the speed waypoint's bearing, scaled by the stop
 //! intentions, tracked by the original PID; steering at the near waypoint.
 
-use super::Intentions;
+use crate::driver::Intentions;
 use crate::driver::{Driver, EpisodeInfo, Observation};
 use crate::route::Command;
 use crate::world::{CarSpec, Control, FRAME_DT};

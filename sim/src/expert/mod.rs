@@ -1,6 +1,6 @@
 //! The rule-based expert of CARLA 0.8.4's data collector, on our world:
-//! waypoints along the planned route, the stop intentions, the speed and
-//! steering controller, and the noise the collector injects.
+//! the speed and steering controller over the waypoints and stop
+//! intentions of [`crate::driver`], and the noise the collector injects.
 //!
 //! The constants are the original's (`command_follower.py`); where our
 //! geometry is exact and CARLA's was read off pixel maps, the rule is kept
@@ -8,11 +8,7 @@
 
 mod controller;
 pub mod eval;
-mod intentions;
 mod noise;
-mod waypoints;
 
 pub use controller::{Expert, TARGET_SPEED_KMH, THROTTLE_MAX};
-pub use intentions::{Intentions, intentions};
 pub use noise::{EpisodeNoise, NoiseKind, Noiser};
-pub use waypoints::{Waypoints, waypoints};

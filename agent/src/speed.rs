@@ -11,7 +11,7 @@ use crate::loss::{self, Embeddings, Targets};
 use crate::model::{Arch, Input, Model, ModelConfig};
 use crate::optim::Optimizer;
 
-pub use crate::train::config::Precision;
+pub use crate::optim::Precision;
 
 /// One measurement.
 #[derive(Debug, Clone, Serialize)]

@@ -1,10 +1,18 @@
 //! The one interface every driver implements: the expert, the squeeze
 //! network and the mimic network all drive through it, so the collector and
-//! the benchmark treat them alike.
+//! the benchmark treat them alike — and what it speaks: the observation,
+//! with the privileged parts the rules compute from the world (the stop
+//! intentions and the route's waypoints), which the expert drives from and
+//! the squeeze network is given.
+
+mod intentions;
+mod waypoints;
+
+pub use intentions::{Intentions, intentions};
+pub use waypoints::{Waypoints, waypoints};
 
 use serde::{Deserialize, Serialize};
 
-use crate::expert::{Intentions, Waypoints};
 use crate::render::CameraImage;
 use crate::route::Command;
 use crate::world::{Control, World};

@@ -1,0 +1,196 @@
+//! One episode under way with its judge — its world and route built from
+//! a spec, stepped frame by frame, judged, recorded — and the towns and
+//! weathers loaded once for all episodes: what both runners (one episode
+//! per worker, and lockstep batches) and the video replay share.
+
+use std::collections::BTreeMap;
+use std::sync::Arc;
+
+use sim::Town;
+use sim::driver::Driver;
+use sim::episode::Episode;
+use sim::render::{Renderer, TownScene};
+use sim::weather::Weather;
+use sim::world::{Control, Scenario};
+
+use crate::judge::{End, Judge, Rules};
+use crate::record::{EpisodeRecord, EpisodeSpec};
+use crate::suite::Suite;
+use crate::tape::Tape;
+
+/// Why an episode could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// The town, a weather or a route is unusable.
+    #[error("{0}")]
+    Setup(String),
+    /// The camera failed.
+    #[error(transparent)]
+    Render(#[from] sim::render::RenderError),
+    /// Results could not be written.
+    #[error(transparent)]
+    Record(#[from] crate::record::RecordError),
+}
+
+/// What a worker sees: the camera, when its driver looks.
+pub struct Camera<'a> {
+    /// The renderer.
+    pub renderer: &'a mut Renderer,
+    /// The town's prepared scene.
+    pub scene: &'a TownScene,
+}
+
+/// An episode under way with its judge: what both runners (one episode
+/// per worker, and lockstep batches) step frame by frame.
+pub struct Running {
+    /// What is being run.
+    pub spec: EpisodeSpec,
+    /// The episode.
+    pub ep: Episode,
+    judge: Judge,
+    rules: Rules,
+    route_m: f64,
+}
+
+impl Running {
+    /// Builds the episode's world and route and its judge.
+    pub fn start(spec: &EpisodeSpec, suite: &Suite, town: Arc<Town>) -> Result<Self, RunError> {
+        let goal_pos = town
+            .spawn_points()
+            .get(spec.goal)
+            .ok_or_else(|| {
+                RunError::Setup(format!("{} has no spawn point {}", town.name(), spec.goal))
+            })?
+            .pos;
+        let scenario = Scenario {
+            town: town.clone(),
+            weather: spec.key.weather,
+            vehicles: spec.vehicles,
+            pedestrians: spec.pedestrians,
+            seed: spec.seed,
+            ego: Some(spec.start),
+        };
+        let ep = Episode::new(scenario, spec.goal).map_err(|e| {
+            RunError::Setup(format!("{} {}→{}: {e}", town.name(), spec.start, spec.goal))
+        })?;
+        let b = &suite.benchmark;
+        let route_m = ep.route().length();
+        let rules = Rules {
+            success_m: b.success_distance_m,
+            timeout_s: b.timeout.seconds(route_m),
+            collisions_end: b.collisions_end_episode,
+        };
+        Ok(Self {
+            spec: spec.clone(),
+            ep,
+            judge: Judge::new(rules, goal_pos),
+            rules,
+            route_m,
+        })
+    }
+
+    /// Steps one frame with `control` and judges it: the episode's end,
+    /// once there is one.
+    pub fn step(&mut self, control: Control) -> Option<End> {
+        self.ep.step(control);
+        self.judge_frame()
+    }
+
+    /// Judges the frame just stepped: the episode's end, once there is one.
+    pub fn judge_frame(&mut self) -> Option<End> {
+        let world = self.ep.world();
+        self.judge
+            .frame(&world.scenario().town, world.measurements())
+    }
+
+    /// The record of the episode, ended by `end`.
+    pub fn record(&self, end: End) -> EpisodeRecord {
+        let (initial, last) = self.judge.distances();
+        EpisodeRecord {
+            spec: self.spec.clone(),
+            end,
+            success: end == End::Success,
+            route_m: self.route_m,
+            timeout_s: self.rules.timeout_s,
+            time_s: self.ep.world().time(),
+            initial_distance_m: initial,
+            final_distance_m: last,
+            driven_km: self.judge.driven_m() / 1000.0,
+            counts: self.judge.counts(),
+            intensity: self.judge.intensity(),
+        }
+    }
+
+    /// Drives the episode to its end with `driver`, rendering the camera
+    /// when there is one and taping each frame when asked: the loop of the
+    /// one-episode runner and of a replayed video.
+    pub fn drive(
+        &mut self,
+        weather: &Weather,
+        driver: &mut dyn Driver,
+        mut camera: Option<Camera>,
+        mut tape: Option<&mut Tape>,
+    ) -> Result<End, RunError> {
+        driver.reset(self.ep.info());
+        loop {
+            let cam = match camera.as_mut() {
+                Some(c) => Some(c.renderer.render(c.scene, self.ep.world(), weather)?),
+                None => None,
+            };
+            let command = self.ep.command();
+            let control = driver.act(&self.ep.observe(cam.as_ref()), command);
+            let end = self.step(control);
+            if let Some(t) = tape.as_mut() {
+                t.frame(&self.ep, cam.as_ref());
+            }
+            if let Some(end) = end {
+                return Ok(end);
+            }
+        }
+    }
+}
+
+/// Drives one episode to its end and judges it.
+pub fn run_episode(
+    spec: &EpisodeSpec,
+    suite: &Suite,
+    town: Arc<Town>,
+    weather: &Weather,
+    driver: &mut dyn Driver,
+    camera: Option<Camera>,
+) -> Result<EpisodeRecord, RunError> {
+    let mut run = Running::start(spec, suite, town)?;
+    let end = run.drive(weather, driver, camera, None)?;
+    Ok(run.record(end))
+}
+
+/// Loads towns and weathers once for all workers.
+pub struct Assets {
+    /// Town by name.
+    pub towns: BTreeMap<String, Arc<Town>>,
+    /// Weather by id.
+    pub weathers: BTreeMap<u8, Weather>,
+}
+
+impl Assets {
+    /// Everything `specs` need.
+    pub fn load(specs: &[EpisodeSpec]) -> Result<Self, RunError> {
+        let mut towns = BTreeMap::new();
+        let mut weathers = BTreeMap::new();
+        let dir = sim::assets::data_root().join("weathers");
+        for s in specs {
+            if !towns.contains_key(&s.town) {
+                let t = Town::load(sim::assets::town_path(&s.town))
+                    .map_err(|e| RunError::Setup(e.to_string()))?;
+                towns.insert(s.town.clone(), Arc::new(t));
+            }
+            if let std::collections::btree_map::Entry::Vacant(v) = weathers.entry(s.key.weather) {
+                v.insert(
+                    Weather::load_id(&dir, s.key.weather)
+                        .map_err(|e| RunError::Setup(e.to_string()))?,
+                );
+            }
+        }
+        Ok(Self { towns, weathers })
+    }
+}
