@@ -175,3 +175,31 @@ fn corl2017_straight_and_one_curve_pairs_have_their_shape() {
         assert!(met >= at_least, "{name}: {met} of 50 route shapes");
     }
 }
+
+#[test]
+fn a_video_caption_leaves_the_route_label_and_legend_alone() {
+    use sim::map::{Canvas, MapOptions};
+    let town = sim::Town::load(sim::assets::town_path("Town01")).unwrap();
+    let route = sim::route::plan_spawns(&town, 105, 29).unwrap();
+    let opts = MapOptions {
+        scale: 1.0,
+        spawn_points: false,
+        spawn_labels: false,
+        route: Some((route, "105 -> 29".into())),
+    };
+    let plain = Canvas::new(&town, &opts).to_image();
+    let mut captioned = Canvas::new(&town, &opts);
+    captioned.caption("t = 464.5 s  LEFT  0 km/h");
+    let captioned = captioned.to_image();
+    let rows_differing: Vec<u32> = (0..plain.height())
+        .filter(|&y| (0..plain.width()).any(|x| plain.get_pixel(x, y) != captioned.get_pixel(x, y)))
+        .collect();
+    assert!(!rows_differing.is_empty(), "the caption was drawn");
+    // The town's name, the route's label and the five legend lines end at
+    // 134 px; the caption starts below them.
+    assert!(
+        rows_differing[0] >= 134,
+        "the caption covers the header from row {}",
+        rows_differing[0]
+    );
+}

@@ -150,13 +150,27 @@ pub fn draw(town: &Town, opts: &MapOptions) -> image::RgbaImage {
 pub struct Canvas {
     pm: Pixmap,
     view: View,
+    /// Where [`Canvas::caption`] writes: below the route's label and
+    /// legend when the map has them, so a video's caption never covers
+    /// them.
+    caption_y: f32,
 }
 
 impl Canvas {
     /// The town's map as [`draw`] makes it.
     pub fn new(town: &Town, opts: &MapOptions) -> Self {
         let (pm, view) = base(town, opts);
-        Self { pm, view }
+        let caption_y = if opts.route.is_some() {
+            // The text's box reaches 2 px above it.
+            LEGEND_END_Y + 2.0
+        } else {
+            HEADER_TEXT_Y
+        };
+        Self {
+            pm,
+            view,
+            caption_y,
+        }
     }
 
     /// Draws the world's vehicles, pedestrians, light states and ego.
@@ -213,9 +227,18 @@ impl Canvas {
         }
     }
 
-    /// Writes a caption in the top-left corner, below the town's name.
+    /// Writes a caption in the top-left corner, below the town's name (and
+    /// below the route's label and legend, when there is a route).
     pub fn caption(&mut self, text: &str) {
-        text::draw(&mut self.pm, text, 10.0, 30.0, 1.5, Color::BLACK, true);
+        text::draw(
+            &mut self.pm,
+            text,
+            10.0,
+            self.caption_y,
+            1.5,
+            Color::BLACK,
+            true,
+        );
     }
 
     /// The picture.
@@ -230,6 +253,15 @@ impl Canvas {
         img
     }
 }
+
+/// Top of the first line of text under the town's name, px.
+const HEADER_TEXT_Y: f32 = 30.0;
+/// Height of the route's label line, px.
+const ROUTE_LABEL_PX: f32 = 24.0;
+/// Height of one legend line (one per command), px.
+const LEGEND_LINE_PX: f32 = 16.0;
+/// Where the route's label and its five-line legend end, px.
+const LEGEND_END_Y: f32 = HEADER_TEXT_Y + ROUTE_LABEL_PX + 5.0 * LEGEND_LINE_PX;
 
 fn base(town: &Town, opts: &MapOptions) -> (Pixmap, View) {
     let style = &town.scenery().style;
@@ -449,10 +481,10 @@ fn base(town: &Town, opts: &MapOptions) -> (Pixmap, View) {
             circle(&mut pm, &view, p, (opts.scale * 2.5) as f32, Color::BLACK);
             circle(&mut pm, &view, p, (opts.scale * 1.8) as f32, fill);
         }
-        let mut y = 30.0;
+        let mut y = HEADER_TEXT_Y;
         let fit = ((w as f32 - 20.0) / text::width(caption, 1.0)).clamp(1.0, 2.0);
         text::draw(&mut pm, caption, 10.0, y, fit, Color::BLACK, true);
-        y += 24.0;
+        y += ROUTE_LABEL_PX;
         for cmd in [
             Command::LaneFollow,
             Command::Left,
@@ -469,8 +501,9 @@ fn base(town: &Town, opts: &MapOptions) -> (Pixmap, View) {
                 rgb(command_color(cmd)),
                 true,
             );
-            y += 16.0;
+            y += LEGEND_LINE_PX;
         }
+        debug_assert_eq!(y, LEGEND_END_Y);
     }
 
     for sp in town.spawn_points().iter().filter(|_| opts.spawn_points) {
