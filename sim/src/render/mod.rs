@@ -3,6 +3,7 @@
 //! and reads both back. Without a GPU it runs on Mesa's software Vulkan
 //! driver (lavapipe); with one, on the GPU, with no change.
 
+pub mod adapter;
 mod boxes;
 mod cull;
 mod curb;
@@ -43,6 +44,16 @@ pub enum RenderError {
     /// Reading the images back failed.
     #[error("reading the camera images back failed: {0}")]
     Readback(String),
+    /// Only Mesa's software OpenGL is there, and it was not asked for.
+    #[error(
+        "only Mesa's software OpenGL can render here: half the camera speed of its software Vulkan driver, and two of it in one process have crashed; install the Vulkan driver (apt-get install -y mesa-vulkan-drivers libvulkan1, or run scripts/setup as root), or set SAMDRIVE_GL=1 to use OpenGL anyway (then one renderer per process: --workers 1)"
+    )]
+    SoftwareGlOnly,
+    /// A second software-GL renderer in one process.
+    #[error(
+        "a second software-OpenGL renderer in this process (two crashed inside Mesa's swrast_dri.so): run with --workers 1, or install Mesa's Vulkan driver (apt-get install -y mesa-vulkan-drivers libvulkan1)"
+    )]
+    SecondSoftwareGl,
     /// The town is too large for one ground texture.
     #[error("the town's ground map needs {0} texels per side, more than the adapter's {1}")]
     TooLarge(u32, u32),
@@ -150,6 +161,8 @@ const MAX_BOXES: usize = 8192;
 
 /// The renderer.
 pub struct Renderer {
+    /// Held while this renderer uses software GL (one per process).
+    _gl_claim: Option<adapter::SoftwareGlClaim>,
     device: wgpu::Device,
     queue: wgpu::Queue,
     adapter: String,
@@ -201,19 +214,26 @@ impl DepthUse {
 }
 
 impl Renderer {
-    /// Opens the first adapter (GPU if there is one, else the software one).
+    /// Opens the best adapter [`adapter::choose`] allows: Vulkan (a GPU's,
+    /// else Mesa's lavapipe), GL on a GPU, software GL only with
+    /// `SAMDRIVE_GL=1`.
     pub fn new() -> Result<Self, RenderError> {
         let instance = wgpu::Instance::new(wgpu::InstanceDescriptor {
             backends: wgpu::Backends::VULKAN | wgpu::Backends::GL,
             ..wgpu::InstanceDescriptor::new_without_display_handle()
         });
-        let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
-            power_preference: wgpu::PowerPreference::HighPerformance,
-            force_fallback_adapter: false,
-            compatible_surface: None,
-            ..Default::default()
-        }))
-        .map_err(|e| RenderError::NoAdapter(e.to_string()))?;
+        let mut adapters = pollster::block_on(
+            instance.enumerate_adapters(wgpu::Backends::VULKAN | wgpu::Backends::GL),
+        );
+        let candidates: Vec<adapter::Candidate> = adapters
+            .iter()
+            .map(|a| adapter::Candidate::of(&a.get_info()))
+            .collect();
+        let pick = adapter::choose(&candidates, adapter::gl_allowed())?;
+        let gl_claim = adapter::is_software_gl(candidates[pick])
+            .then(adapter::claim_software_gl)
+            .transpose()?;
+        let adapter = adapters.swap_remove(pick);
         let info = adapter.get_info();
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("samdrive camera"),
@@ -460,6 +480,7 @@ impl Renderer {
         };
         let readback = (readback_buffer(4), readback_buffer(1));
         Ok(Self {
+            _gl_claim: gl_claim,
             adapter: format!("{} ({:?}, {:?})", info.name, info.backend, info.device_type),
             color_view: color.create_view(&Default::default()),
             seg_view: seg.create_view(&Default::default()),

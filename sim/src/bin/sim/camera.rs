@@ -207,6 +207,39 @@ fn bench_render_worker(
     weather: &Weather,
     start: &std::sync::Barrier,
 ) -> Result<WorkerResult> {
+    // Every worker reaches the barrier, also one whose set-up failed (a
+    // renderer refused, say): the others would otherwise wait forever.
+    let ready = bench_render_setup(traffic, k, frames, spawn, weather);
+    start.wait();
+    let (t, looks, recorded, step_s, mut renderer, scene, before) = ready?;
+    let t0 = std::time::Instant::now();
+    for m in &recorded {
+        renderer.render_frame(&scene, &t, m, &looks, weather)?;
+    }
+    let wall = t0.elapsed();
+    let s = renderer.stats().since(&before);
+    Ok((renderer.adapter().to_string(), wall, step_s, s))
+}
+
+/// What a bench-render worker prepares before the clock starts: its town,
+/// looks, `frames` recorded frames of its own world, the world step time
+/// per frame, and a renderer warmed up (shaders, the sun's ground bake).
+#[allow(clippy::type_complexity)]
+fn bench_render_setup(
+    traffic: &TrafficArgs,
+    k: usize,
+    frames: u64,
+    spawn: usize,
+    weather: &Weather,
+) -> Result<(
+    Arc<sim::Town>,
+    Looks,
+    Vec<sim::world::Measurements>,
+    f64,
+    Renderer,
+    TownScene,
+    RenderStats,
+)> {
     let (t, mut world) = traffic.world(1 + k as u64, Some(spawn + k))?;
     let looks = Looks::of(&world);
     let t0 = std::time::Instant::now();
@@ -226,14 +259,7 @@ fn bench_render_worker(
         renderer.render_frame(&scene, &t, m, &looks, weather)?;
     }
     let before = renderer.stats();
-    start.wait();
-    let t0 = std::time::Instant::now();
-    for m in &recorded {
-        renderer.render_frame(&scene, &t, m, &looks, weather)?;
-    }
-    let wall = t0.elapsed();
-    let s = renderer.stats().since(&before);
-    Ok((renderer.adapter().to_string(), wall, step_s, s))
+    Ok((t, looks, recorded, step_s, renderer, scene, before))
 }
 
 /// `sim bench-render`'s report: the rate over all workers (the slowest
