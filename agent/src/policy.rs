@@ -148,22 +148,8 @@ impl Policy {
             }
         };
         let out = tch::no_grad(|| self.model.net.forward_t(&input, false));
-        let v: Vec<f32> = Vec::try_from(
-            out.branches
-                .to_kind(Kind::Float)
-                .to_device(Device::Cpu)
-                .contiguous()
-                .view([-1]),
-        )
-        .expect("floats");
-        frames
-            .iter()
-            .enumerate()
-            .map(|(k, (_, c))| {
-                let o = (k * 4 + branch_of(*c).max(0) as usize) * 3;
-                [v[o] as f64, v[o + 1] as f64, v[o + 2] as f64]
-            })
-            .collect()
+        let branch: Vec<i64> = frames.iter().map(|(_, c)| branch_of(*c)).collect();
+        out.controls(&branch)
     }
 }
 

@@ -214,7 +214,7 @@ pub fn probe(
             i_sq += i.square().sum(Kind::Double).double_value(&[]);
         }
         for (n, out) in outs.iter().enumerate() {
-            let controls = chosen_controls(out, &b);
+            let controls = out.controls(&b.branch);
             let ierr = match (&reference_i, report.compared[n]) {
                 (Some(r), true) => Some(row_sq_error(&out.i, r)),
                 _ => None,
@@ -282,23 +282,6 @@ impl History {
         }
         s
     }
-}
-
-fn chosen_controls(out: &Output, b: &Batch) -> Vec<[f64; 3]> {
-    let v: Vec<f32> = Vec::try_from(
-        out.branches
-            .to_kind(Kind::Float)
-            .to_device(Device::Cpu)
-            .contiguous()
-            .view([-1]),
-    )
-    .expect("floats");
-    (0..b.n)
-        .map(|k| {
-            let o = (k * 4 + b.branch[k].max(0) as usize) * 3;
-            [v[o] as f64, v[o + 1] as f64, v[o + 2] as f64]
-        })
-        .collect()
 }
 
 fn row_sq_error(a: &Tensor, b: &Tensor) -> Vec<f64> {

@@ -70,6 +70,30 @@ pub struct Output {
     pub i: Tensor,
 }
 
+impl Output {
+    /// Row `k`'s steer, throttle and brake from branch `branch[k]`, on the
+    /// CPU; a negative branch (REACH_GOAL) reads the follow-lane branch, as
+    /// the driver does.
+    pub fn controls(&self, branch: &[i64]) -> Vec<[f64; 3]> {
+        let v: Vec<f32> = Vec::try_from(
+            self.branches
+                .to_kind(Kind::Float)
+                .to_device(Device::Cpu)
+                .contiguous()
+                .view([-1]),
+        )
+        .expect("floats");
+        branch
+            .iter()
+            .enumerate()
+            .map(|(k, &b)| {
+                let o = (k * 4 + b.max(0) as usize) * 3;
+                [v[o] as f64, v[o + 1] as f64, v[o + 2] as f64]
+            })
+            .collect()
+    }
+}
+
 // Built once per model; the size difference between variants is harmless.
 #[allow(clippy::large_enum_variant)]
 #[derive(Debug)]
