@@ -14,6 +14,8 @@
 //! - [`lockstep`]: episodes side by side in batch slots, one batched
 //!   driver call per frame (how networks are benchmarked).
 //! - [`record`]: `episodes.jsonl`, appended per episode, resumable.
+//! - [`shard`]: shard I of N of a run, for clusters; the tables read
+//!   every shard's file.
 //! - [`table`]: success tables `mean ± std` over repetitions, km per
 //!   infraction.
 //! - [`driver_spec`]: `--driver` values, and the driver each one makes.
@@ -28,6 +30,7 @@ pub mod lockstep;
 pub mod published;
 pub mod record;
 pub mod runner;
+pub mod shard;
 pub mod suite;
 pub mod table;
 pub mod tape;

@@ -10,6 +10,7 @@ use bench::lockstep;
 use bench::published;
 use bench::record::{self, EpisodeRecord, Results};
 use bench::runner::{self, Filter};
+use bench::shard::{self, Shard};
 use bench::suite::Suite;
 use bench::table::{self, Score};
 use clap::{Args, Parser, Subcommand};
@@ -104,6 +105,11 @@ struct RunArgs {
     /// Bird's-eye and camera GIFs (last 30 s) of: failures, all or none.
     #[arg(long, value_enum, default_value = "failures")]
     videos: bench::video::Videos,
+    /// Run only shard I of N (0-based, e.g. 0/4), or `env` for a Slurm array
+    /// task or a Kubernetes Indexed Job; each shard files its episodes in
+    /// episodes.shard-I-of-N.jsonl and the tables read every shard's file.
+    #[arg(long, value_parser = Shard::parse)]
+    shard: Option<Shard>,
 }
 
 fn parse_range(s: &str) -> Result<std::ops::Range<usize>, String> {
@@ -154,10 +160,16 @@ fn run_suite(name: &str, a: RunArgs, scores: &[Score], tasks: &[&str]) -> Result
         tasks: a.traffic.clone(),
         routes: a.routes.clone(),
     };
-    let specs = runner::plan(&suite, &filter, a.reps, a.seed);
-    if specs.is_empty() {
+    let plan = runner::plan(&suite, &filter, a.reps, a.seed);
+    if plan.is_empty() {
         bail!("no episode matches --conditions/--traffic/--routes");
     }
+    // Every episode of the plan, for the tables; this run's part of it.
+    let wanted: std::collections::BTreeSet<_> = plan.iter().map(|s| s.key.clone()).collect();
+    let specs = match a.shard {
+        Some(s) => s.of(plan),
+        None => plan,
+    };
     let bf16 = a.precision == DrivePrecision::Bf16;
     if bf16 && !a.driver.is_network() {
         bail!("--precision bf16 is for network drivers");
@@ -168,7 +180,16 @@ fn run_suite(name: &str, a: RunArgs, scores: &[Score], tasks: &[&str]) -> Result
         a.driver.name()
     };
     let dir = a.results.join(name).join(&driver_name);
-    let results = Results::open(&dir.join("episodes.jsonl"))?;
+    let file = a
+        .shard
+        .map_or_else(|| "episodes.jsonl".to_string(), |s| s.file_name());
+    let mut results = Results::open(&dir.join(&file))?;
+    // Episodes another shard (or an unsharded run) recorded are done too.
+    for other in shard::result_files(&dir) {
+        if other != results.path() {
+            results.mark_done(record::read(&other)?.into_iter().map(|r| r.spec.key));
+        }
+    }
     let todo = specs.iter().filter(|s| !results.has(&s.key)).count();
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let workers = a.workers.unwrap_or(cores);
@@ -241,9 +262,9 @@ fn run_suite(name: &str, a: RunArgs, scores: &[Score], tasks: &[&str]) -> Result
     }
     bar.finish();
     let wall = t0.elapsed().as_secs_f64();
-    // Read back everything this driver has for the suite, keep the planned episodes.
-    let wanted: std::collections::BTreeSet<_> = specs.iter().map(|s| s.key.clone()).collect();
-    let recs: Vec<EpisodeRecord> = record::read(results.path())?
+    // Read back everything this driver has for the suite (every shard's
+    // file), keep the planned episodes.
+    let recs: Vec<EpisodeRecord> = read_all(&dir)?
         .into_iter()
         .filter(|r| wanted.contains(&r.spec.key))
         .collect();
@@ -316,6 +337,21 @@ fn infractions(recs: &[EpisodeRecord]) -> String {
     s
 }
 
+/// The records of every results file in a driver's directory
+/// (`episodes.jsonl`, then the shards'), each episode once, in file order.
+fn read_all(dir: &Path) -> Result<Vec<EpisodeRecord>> {
+    let mut seen = std::collections::BTreeSet::new();
+    let mut out = Vec::new();
+    for f in shard::result_files(dir) {
+        for r in record::read(&f)? {
+            if seen.insert(r.spec.key.clone()) {
+                out.push(r);
+            }
+        }
+    }
+    Ok(out)
+}
+
 fn write(path: &Path, bytes: &[u8]) -> Result<()> {
     sim::fsutil::write_atomic(path, bytes).with_context(|| format!("writing {}", path.display()))
 }
@@ -339,9 +375,8 @@ fn report(dir: &Path, out: Option<&Path>) -> Result<()> {
         let mut names: Vec<PathBuf> = entries.filter_map(|e| e.ok().map(|e| e.path())).collect();
         names.sort();
         for d in names {
-            let f = d.join("episodes.jsonl");
-            if f.exists() {
-                let recs = record::read(&f)?;
+            if !shard::result_files(&d).is_empty() {
+                let recs = read_all(&d)?;
                 runs.push((
                     d.file_name()
                         .unwrap_or_default()

@@ -159,6 +159,12 @@ impl Results {
         })
     }
 
+    /// Counts `keys` (recorded in other files, e.g. other shards') as done,
+    /// so a run does not repeat them.
+    pub fn mark_done(&mut self, keys: impl IntoIterator<Item = EpisodeKey>) {
+        self.done.extend(keys);
+    }
+
     /// Whether `key` is already recorded.
     pub fn has(&self, key: &EpisodeKey) -> bool {
         self.done.contains(key)
