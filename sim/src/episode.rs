@@ -74,6 +74,25 @@ impl Infractions {
 }
 
 /// A running episode.
+///
+/// The expert driving Town01's spawn point 105 to 29 with traffic:
+///
+/// ```
+/// use std::sync::Arc;
+/// use sim::driver::Driver;
+/// use sim::{episode::Episode, expert::Expert, world::Scenario, Town};
+///
+/// let town = Arc::new(Town::load(sim::assets::town_path("Town01")).unwrap());
+/// let scenario = Scenario { town, weather: 1, vehicles: 10, pedestrians: 20, seed: 7, ego: Some(105) };
+/// let mut ep = Episode::new(scenario, 29).unwrap();
+/// let mut expert = Expert::default();
+/// expert.reset(ep.info());
+/// while !ep.at_goal() && ep.world().time() < 300.0 {
+///     let control = expert.act(&ep.observe(None), ep.command());
+///     ep.step(control);
+/// }
+/// assert!(ep.at_goal() && !ep.infractions().collided());
+/// ```
 pub struct Episode {
     world: World,
     route: Route,

@@ -56,6 +56,29 @@ pub struct Observation<'a> {
 }
 
 /// A driving policy.
+///
+/// A driver that holds the lane at a fixed throttle, steering towards the
+/// expert's waypoint (a privileged input; a learned driver would use the
+/// camera instead):
+///
+/// ```
+/// use sim::driver::{Driver, EpisodeInfo, Observation};
+/// use sim::route::Command;
+/// use sim::world::Control;
+///
+/// struct Cruise;
+///
+/// impl Driver for Cruise {
+///     fn reset(&mut self, _episode: &EpisodeInfo) {}
+///     fn act(&mut self, obs: &Observation, _command: Command) -> Control {
+///         Control {
+///             steer: (0.7 * obs.waypoints.steer_angle).clamp(-1.0, 1.0),
+///             throttle: if obs.speed < 5.0 { 0.5 } else { 0.3 },
+///             brake: 0.0,
+///         }
+///     }
+/// }
+/// ```
 pub trait Driver {
     /// Called once before the first frame of an episode.
     fn reset(&mut self, episode: &EpisodeInfo);

@@ -110,6 +110,27 @@ use physics::Physics;
 impl World {
     /// Spawns the scenario: the ego at its spawn point, vehicles at other
     /// free spawn points, pedestrians on sidewalks.
+    ///
+    /// ```
+    /// use std::sync::Arc;
+    /// use sim::world::{Control, Scenario, World, FRAME_DT};
+    ///
+    /// let town = Arc::new(sim::Town::load(sim::assets::town_path("Town01")).unwrap());
+    /// let scenario = Scenario { town, weather: 1, vehicles: 20, pedestrians: 30, seed: 1, ego: Some(10) };
+    /// let mut world = World::new(scenario.clone()).unwrap();
+    /// for _ in 0..50 {
+    ///     world.step(Control { throttle: 0.5, ..Control::default() });
+    /// }
+    /// assert!((world.time() - 50.0 * FRAME_DT).abs() < 1e-9);
+    /// let ego = world.measurements().ego.as_ref().unwrap();
+    /// assert!(ego.speed > 1.0, "the ego drives off");
+    /// // Same scenario, same seed: the same world, bit for bit.
+    /// let mut again = World::new(scenario).unwrap();
+    /// for _ in 0..50 {
+    ///     again.step(Control { throttle: 0.5, ..Control::default() });
+    /// }
+    /// assert_eq!(again.measurements().ego.as_ref().unwrap().pos, ego.pos);
+    /// ```
     pub fn new(scenario: Scenario) -> Result<Self, WorldError> {
         let town = scenario.town.clone();
         if !(1..=14).contains(&scenario.weather) {
