@@ -168,70 +168,13 @@ pub fn train(
     out: &Path,
     opts: &Options,
 ) -> Result<Summary, Error> {
-    if config.net.mimics() != mimic.is_some() {
-        return Err(Error::Data {
-            path: out.to_path_buf(),
-            what: if config.net.mimics() {
-                "the mimic network needs the squeeze network's embeddings".into()
-            } else {
-                "only the mimic network uses embeddings".into()
-            },
-        });
-    }
-    if let Some(m) = mimic
-        && m.train.len() != data.len()
-    {
-        return Err(Error::Data {
-            path: data.dir.clone(),
-            what: format!("{} frames but {} embeddings", data.len(), m.train.len()),
-        });
-    }
+    check_inputs(config, data, mimic, out)?;
     let run = RunDir(out.to_path_buf());
     std::fs::create_dir_all(out).map_err(|e| Error::Io {
         path: out.to_path_buf(),
         source: e,
     })?;
-    let mut model = Model::new(config.model(), opts.device, config.seed);
-    if let Some(w) = &config.pretrained {
-        let n = model.load_backbone(w)?;
-        tracing::info!(tensors = n, file = %w.display(), "backbone weights loaded");
-    }
-    if config.precision == Precision::Bf16 {
-        model.vs.bfloat16();
-    }
-    let mut opt = Optimizer::new(&model, config.lr, config.precision);
-    let mut progress = Progress {
-        lr: config.lr,
-        ..Default::default()
-    };
-    let mut losses: Vec<f32> = Vec::new();
-    if run.last().exists() {
-        let saved = run.read_config()?;
-        if !saved.same_run(config) {
-            return Err(Error::Checkpoint {
-                path: run.config(),
-                what: "this run was started with other settings; use another --out or the same settings"
-                    .into(),
-            });
-        }
-        let ck = checkpoint::load(&run.last())?;
-        ck.restore_model(&mut model)?;
-        ck.restore_adam(&mut opt.adam)?;
-        opt.weights_changed();
-        progress = ck.progress;
-        losses = ck.losses;
-        opt.adam.lr = progress.lr;
-        metrics::truncate(&run.metrics(), progress.step)?;
-        tracing::info!(step = progress.step, "resuming");
-    } else {
-        let text =
-            ron::ser::to_string_pretty(config, Default::default()).expect("config serialises");
-        sim::fsutil::write_atomic(&run.config(), text.as_bytes()).map_err(|e| Error::Io {
-            path: run.config(),
-            source: e,
-        })?;
-        metrics::truncate(&run.metrics(), 0)?;
-    }
+    let (model, mut opt, mut progress, mut losses) = start_or_resume(config, &run, opts.device)?;
     let end = opts
         .stop_after
         .map_or(config.max_steps, |s| s.min(config.max_steps));
@@ -260,15 +203,15 @@ pub fn train(
             3,
         )?;
         while progress.step < end {
-            let batch = loader.next_batch()?;
-            seed_step(config.seed, progress.step);
-            let (input, targets) = batch.to_device(opts.device);
-            let emb = mimic.map(|m| m.train.select(&batch.index_tensor(), opts.device));
-            let pred = opt.network(&model).forward_t(&input, true);
-            let l = loss::loss(&pred, &targets, emb.as_ref());
-            opt.zero_grad();
-            l.total.backward();
-            opt.step();
+            let l = step(
+                config,
+                &loader,
+                &model,
+                &mut opt,
+                mimic,
+                opts.device,
+                progress.step,
+            )?;
             progress.step += 1;
             let total = l.total.double_value(&[]);
             if !total.is_finite() {
@@ -281,14 +224,7 @@ pub fn train(
             progress.pending.add(total, l.control, l.speed, l.mimic);
             timed += 1;
             let s = progress.step;
-            if s.is_multiple_of(config.lr_check_every)
-                && schedule::plateau(&losses, config.lr_patience)
-            {
-                progress.lr *= config.lr_decay;
-                opt.adam.lr = progress.lr;
-                losses.clear();
-                tracing::info!(step = s, lr = progress.lr, "learning rate decayed");
-            }
+            decay_on_plateau(config, &mut losses, &mut progress, &mut opt, s);
             if s.is_multiple_of(config.log_every) || s == config.max_steps {
                 let r = record(&progress.pending, s, progress.lr, since, timed);
                 last_loss = progress.pending.loss / progress.pending.n.max(1) as f64;
@@ -300,33 +236,7 @@ pub fn train(
             if let Some(v) = &val_set
                 && s.is_multiple_of(config.val_every)
             {
-                let sums = v.evaluate(&model, opts.device)?;
-                let metric = sums.score();
-                metrics::append(
-                    &run.metrics(),
-                    &Record::Val {
-                        step: s,
-                        loss: metric,
-                        control: sums.control_mean(),
-                        per_command: sums.per_branch_mean().to_vec(),
-                    },
-                )?;
-                let best = progress
-                    .validations
-                    .iter()
-                    .map(|x| x.1)
-                    .fold(f64::INFINITY, f64::min);
-                progress.validations.push((s, metric));
-                if metric < best {
-                    progress.best_step = Some(s);
-                    checkpoint::save(&run.best(), &model, None, &progress, &[])?;
-                }
-                if schedule::stale_point(&progress.validations, config.early_stop_rounds) == Some(s)
-                {
-                    progress.stopped = true;
-                    checkpoint::save(&run.stale(), &model, None, &progress, &[])?;
-                    tracing::info!(step = s, "early stopping: validation stopped improving");
-                }
+                validate(v, &model, &run, config, &mut progress, opts.device)?;
             }
             if s.is_multiple_of(config.checkpoint_every) || s == end || progress.stopped {
                 save_last(&run, &model, &opt.adam, &progress, &losses)?;
@@ -349,6 +259,167 @@ pub fn train(
         stopped: progress.stopped,
         steps_per_s: (progress.step - start_step) as f64 / dt.max(1e-9),
     })
+}
+
+/// Refuses a mimic network without embeddings (and embeddings without a
+/// mimic network), and embeddings of another dataset.
+fn check_inputs(
+    config: &TrainConfig,
+    data: &Dataset,
+    mimic: Option<&MimicTargets>,
+    out: &Path,
+) -> Result<(), Error> {
+    if config.net.mimics() != mimic.is_some() {
+        return Err(Error::Data {
+            path: out.to_path_buf(),
+            what: if config.net.mimics() {
+                "the mimic network needs the squeeze network's embeddings".into()
+            } else {
+                "only the mimic network uses embeddings".into()
+            },
+        });
+    }
+    if let Some(m) = mimic
+        && m.train.len() != data.len()
+    {
+        return Err(Error::Data {
+            path: data.dir.clone(),
+            what: format!("{} frames but {} embeddings", data.len(), m.train.len()),
+        });
+    }
+    Ok(())
+}
+
+/// A new run's model, optimizer and progress (its settings written to
+/// `config.ron`), or a run's state as its last checkpoint left it — when
+/// it was started with the same settings.
+fn start_or_resume(
+    config: &TrainConfig,
+    run: &RunDir,
+    device: Device,
+) -> Result<(Model, Optimizer, Progress, Vec<f32>), Error> {
+    let mut model = Model::new(config.model(), device, config.seed);
+    if let Some(w) = &config.pretrained {
+        let n = model.load_backbone(w)?;
+        tracing::info!(tensors = n, file = %w.display(), "backbone weights loaded");
+    }
+    if config.precision == Precision::Bf16 {
+        model.vs.bfloat16();
+    }
+    let mut opt = Optimizer::new(&model, config.lr, config.precision);
+    if !run.last().exists() {
+        let text =
+            ron::ser::to_string_pretty(config, Default::default()).expect("config serialises");
+        sim::fsutil::write_atomic(&run.config(), text.as_bytes()).map_err(|e| Error::Io {
+            path: run.config(),
+            source: e,
+        })?;
+        metrics::truncate(&run.metrics(), 0)?;
+        let progress = Progress {
+            lr: config.lr,
+            ..Default::default()
+        };
+        return Ok((model, opt, progress, Vec::new()));
+    }
+    let saved = run.read_config()?;
+    if !saved.same_run(config) {
+        return Err(Error::Checkpoint {
+            path: run.config(),
+            what:
+                "this run was started with other settings; use another --out or the same settings"
+                    .into(),
+        });
+    }
+    let ck = checkpoint::load(&run.last())?;
+    ck.restore_model(&mut model)?;
+    ck.restore_adam(&mut opt.adam)?;
+    opt.weights_changed();
+    opt.adam.lr = ck.progress.lr;
+    metrics::truncate(&run.metrics(), ck.progress.step)?;
+    tracing::info!(step = ck.progress.step, "resuming");
+    Ok((model, opt, ck.progress, ck.losses))
+}
+
+/// One training step (the batch of step `step`, forward, loss, backward,
+/// Adam); the loss it minimised.
+fn step(
+    config: &TrainConfig,
+    loader: &Loader,
+    model: &Model,
+    opt: &mut Optimizer,
+    mimic: Option<&MimicTargets>,
+    device: Device,
+    step: u64,
+) -> Result<loss::Loss, Error> {
+    let batch = loader.next_batch()?;
+    seed_step(config.seed, step);
+    let (input, targets) = batch.to_device(device);
+    let emb = mimic.map(|m| m.train.select(&batch.index_tensor(), device));
+    let pred = opt.network(model).forward_t(&input, true);
+    let l = loss::loss(&pred, &targets, emb.as_ref());
+    opt.zero_grad();
+    l.total.backward();
+    opt.step();
+    Ok(l)
+}
+
+/// The original's learning-rate rule, checked every `lr_check_every`
+/// steps: cut by `lr_decay` when the training loss has not clearly fallen
+/// over the last `lr_patience` steps (the history then starts afresh).
+fn decay_on_plateau(
+    config: &TrainConfig,
+    losses: &mut Vec<f32>,
+    progress: &mut Progress,
+    opt: &mut Optimizer,
+    s: u64,
+) {
+    if s.is_multiple_of(config.lr_check_every) && schedule::plateau(losses, config.lr_patience) {
+        progress.lr *= config.lr_decay;
+        opt.adam.lr = progress.lr;
+        losses.clear();
+        tracing::info!(step = s, lr = progress.lr, "learning rate decayed");
+    }
+}
+
+/// A validation round at the current step: its metrics logged, `best.ckpt`
+/// when it is the lowest score so far, and `stale.ckpt` (and the stop)
+/// where the original's early stopping fires.
+fn validate(
+    v: &ValSet,
+    model: &Model,
+    run: &RunDir,
+    config: &TrainConfig,
+    progress: &mut Progress,
+    device: Device,
+) -> Result<(), Error> {
+    let s = progress.step;
+    let sums = v.evaluate(model, device)?;
+    let metric = sums.score();
+    metrics::append(
+        &run.metrics(),
+        &Record::Val {
+            step: s,
+            loss: metric,
+            control: sums.control_mean(),
+            per_command: sums.per_branch_mean().to_vec(),
+        },
+    )?;
+    let best = progress
+        .validations
+        .iter()
+        .map(|x| x.1)
+        .fold(f64::INFINITY, f64::min);
+    progress.validations.push((s, metric));
+    if metric < best {
+        progress.best_step = Some(s);
+        checkpoint::save(&run.best(), model, None, progress, &[])?;
+    }
+    if schedule::stale_point(&progress.validations, config.early_stop_rounds) == Some(s) {
+        progress.stopped = true;
+        checkpoint::save(&run.stale(), model, None, progress, &[])?;
+        tracing::info!(step = s, "early stopping: validation stopped improving");
+    }
+    Ok(())
 }
 
 fn save_last(
