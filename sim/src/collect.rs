@@ -302,6 +302,59 @@ pub fn collect(
     workers: usize,
     progress: &(dyn Fn(u64, u64) + Sync),
 ) -> Result<CollectReport, CollectError> {
+    check_config(cfg)?;
+    std::fs::create_dir_all(dir).map_err(io(dir))?;
+    write_or_match_config(cfg, dir)?;
+    let town = Arc::new(Town::load(crate::assets::town_path(&cfg.town))?);
+    let weather_dir = crate::assets::data_root().join("weathers");
+    let weathers: BTreeMap<u8, Weather> = cfg
+        .weathers
+        .iter()
+        .map(|&w| Weather::load_id(&weather_dir, w).map(|x| (w, x)))
+        .collect::<Result<_, _>>()?;
+    let mut shared = Shared {
+        done: earlier_episodes(dir)?,
+        next: 0,
+        cutoff: None,
+        target: cfg.target_frames(),
+    };
+    shared.update();
+    let already: u64 = shared.done.values().flatten().sum();
+    let shared = Mutex::new(shared);
+    let live = AtomicU64::new(0);
+    let started = Instant::now();
+    progress(already.min(cfg.target_frames()), cfg.target_frames());
+    let results: Vec<Result<WorkerReport, CollectError>> = std::thread::scope(|sc| {
+        let handles: Vec<_> = (0..workers.max(1))
+            .map(|_| {
+                let (town, weathers, shared, live) = (&town, &weathers, &shared, &live);
+                sc.spawn(move || worker(cfg, dir, town, weathers, shared, live, progress))
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().expect("collector worker panicked"))
+            .collect()
+    });
+    let mut report = CollectReport {
+        wall_s: started.elapsed().as_secs_f64(),
+        ..CollectReport::default()
+    };
+    for r in results {
+        let (t, reasons, written) = r?;
+        report.timing.add(&t);
+        report.new_frames += written;
+        for (k, v) in reasons {
+            *report.reasons.entry(k).or_default() += v;
+        }
+    }
+    finish(dir, shared.into_inner().unwrap(), &mut report)?;
+    Ok(report)
+}
+
+/// Settings that cannot give a collection are refused before anything is
+/// written.
+fn check_config(cfg: &CollectConfig) -> Result<(), CollectError> {
     if cfg.weathers.is_empty()
         || cfg.vehicles.0 > cfg.vehicles.1
         || cfg.pedestrians.0 > cfg.pedestrians.1
@@ -313,7 +366,12 @@ pub fn collect(
             "invalid collection settings: {cfg:?}"
         )));
     }
-    std::fs::create_dir_all(dir).map_err(io(dir))?;
+    Ok(())
+}
+
+/// Writes `collection.ron` for a new collection; for one that exists,
+/// requires the same settings (a resumed collection must not mix two).
+fn write_or_match_config(cfg: &CollectConfig, dir: &Path) -> Result<(), CollectError> {
     let cfg_path = dir.join("collection.ron");
     let pretty = ron::ser::PrettyConfig::default();
     let text = ron::ser::to_string_pretty(cfg, pretty).expect("config serialises");
@@ -333,21 +391,19 @@ pub fn collect(
                     diff: format!("there: {old:?}; here: {cfg:?}"),
                 });
             }
+            Ok(())
         }
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
-            write_atomic(&cfg_path, text.as_bytes()).map_err(io(&cfg_path))?;
+            write_atomic(&cfg_path, text.as_bytes()).map_err(io(&cfg_path))
         }
-        Err(e) => return Err(io(&cfg_path)(e)),
+        Err(e) => Err(io(&cfg_path)(e)),
     }
-    let town = Arc::new(Town::load(crate::assets::town_path(&cfg.town))?);
-    let weather_dir = crate::assets::data_root().join("weathers");
-    let weathers: BTreeMap<u8, Weather> = cfg
-        .weathers
-        .iter()
-        .map(|&w| Weather::load_id(&weather_dir, w).map(|x| (w, x)))
-        .collect::<Result<_, _>>()?;
+}
 
-    // What earlier runs left: whole episodes, discard markers, partial files.
+/// What earlier runs left in `dir`: whole episodes (index → frames),
+/// discard markers (index → `None`); partial and temporary files are
+/// removed.
+fn earlier_episodes(dir: &Path) -> Result<BTreeMap<u64, Option<u64>>, CollectError> {
     let mut done = BTreeMap::new();
     for entry in std::fs::read_dir(dir).map_err(io(dir))? {
         let path = entry.map_err(io(dir))?.path();
@@ -369,91 +425,71 @@ pub fn collect(
             done.insert(k, None);
         }
     }
-    let mut shared = Shared {
-        done,
-        next: 0,
-        cutoff: None,
-        target: cfg.target_frames(),
-    };
-    shared.update();
-    let already: u64 = shared.done.values().flatten().sum();
-    let shared = Mutex::new(shared);
-    let live = AtomicU64::new(0);
-    let started = Instant::now();
-    progress(already.min(cfg.target_frames()), cfg.target_frames());
+    Ok(done)
+}
 
-    let results: Vec<Result<WorkerReport, CollectError>> = std::thread::scope(|sc| {
-        let handles: Vec<_> = (0..workers.max(1))
-            .map(|_| {
-                let (town, weathers, shared, live) = (&town, &weathers, &shared, &live);
-                sc.spawn(move || -> Result<WorkerReport, CollectError> {
-                    let mut renderer = Renderer::new()?;
-                    let scene = renderer.prepare(town)?;
-                    let mut timing = Timing::default();
-                    let mut reasons = BTreeMap::new();
-                    let mut written = 0;
-                    loop {
-                        let Some(k) = shared.lock().unwrap().take() else {
-                            break;
-                        };
-                        let plan = plan_episode(cfg, town, k);
-                        let outcome = run_episode(
-                            &plan,
-                            town,
-                            dir,
-                            &mut renderer,
-                            &scene,
-                            &weathers[&plan.weather],
-                            &mut timing,
-                            &|| shared.lock().unwrap().cutoff.is_some_and(|c| k > c),
-                            &|n| {
-                                live.fetch_add(n, Ordering::Relaxed);
-                                let s = shared.lock().unwrap();
-                                let kept: u64 = s.done.values().flatten().sum();
-                                progress(
-                                    (kept + live.load(Ordering::Relaxed)).min(s.target),
-                                    s.target,
-                                );
-                            },
-                        )?;
-                        let mut s = shared.lock().unwrap();
-                        match &outcome {
-                            Outcome::Kept(n) => {
-                                s.done.insert(k, Some(*n));
-                                written += n;
-                            }
-                            Outcome::Discarded(why) => {
-                                *reasons.entry(why.clone()).or_default() += 1;
-                                s.done.insert(k, None);
-                            }
-                            Outcome::Abandoned => {}
-                        }
-                        s.update();
-                        live.store(0, Ordering::Relaxed);
-                    }
-                    Ok((timing, reasons, written))
-                })
-            })
-            .collect();
-        handles
-            .into_iter()
-            .map(|h| h.join().expect("collector worker panicked"))
-            .collect()
-    });
-    let mut report = CollectReport {
-        wall_s: started.elapsed().as_secs_f64(),
-        ..CollectReport::default()
-    };
-    for r in results {
-        let (t, reasons, written) = r?;
-        report.timing.add(&t);
-        report.new_frames += written;
-        for (k, v) in reasons {
-            *report.reasons.entry(k).or_default() += v;
+/// One collector thread: its own renderer; takes the next episode index
+/// until the collection's prefix is complete, drives and records it.
+#[allow(clippy::too_many_arguments)]
+fn worker(
+    cfg: &CollectConfig,
+    dir: &Path,
+    town: &Arc<Town>,
+    weathers: &BTreeMap<u8, Weather>,
+    shared: &Mutex<Shared>,
+    live: &AtomicU64,
+    progress: &(dyn Fn(u64, u64) + Sync),
+) -> Result<WorkerReport, CollectError> {
+    let mut renderer = Renderer::new()?;
+    let scene = renderer.prepare(town)?;
+    let mut timing = Timing::default();
+    let mut reasons = BTreeMap::new();
+    let mut written = 0;
+    loop {
+        let Some(k) = shared.lock().unwrap().take() else {
+            break;
+        };
+        let plan = plan_episode(cfg, town, k);
+        let outcome = run_episode(
+            &plan,
+            town,
+            dir,
+            &mut renderer,
+            &scene,
+            &weathers[&plan.weather],
+            &mut timing,
+            &|| shared.lock().unwrap().cutoff.is_some_and(|c| k > c),
+            &|n| {
+                live.fetch_add(n, Ordering::Relaxed);
+                let s = shared.lock().unwrap();
+                let kept: u64 = s.done.values().flatten().sum();
+                progress(
+                    (kept + live.load(Ordering::Relaxed)).min(s.target),
+                    s.target,
+                );
+            },
+        )?;
+        let mut s = shared.lock().unwrap();
+        match &outcome {
+            Outcome::Kept(n) => {
+                s.done.insert(k, Some(*n));
+                written += n;
+            }
+            Outcome::Discarded(why) => {
+                *reasons.entry(why.clone()).or_default() += 1;
+                s.done.insert(k, None);
+            }
+            Outcome::Abandoned => {}
         }
+        s.update();
+        live.store(0, Ordering::Relaxed);
     }
-    // Drop what lies past the cut-off, and write the summary.
-    let s = shared.into_inner().unwrap();
+    Ok((timing, reasons, written))
+}
+
+/// Drops what lies past the cut-off, counts what the collection holds
+/// into `report`, and writes `summary.ron`.
+fn finish(dir: &Path, s: Shared, report: &mut CollectReport) -> Result<(), CollectError> {
     let cutoff = s
         .cutoff
         .expect("workers stop only once the prefix is complete");
@@ -489,7 +525,7 @@ pub fn collect(
             .as_bytes(),
     )
     .map_err(io(&p))?;
-    Ok(report)
+    Ok(())
 }
 
 /// Ego stopped this long: the episode is stuck and thrown away, s.
