@@ -8,9 +8,9 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 use tch::{Kind, Tensor};
 
-use crate::Error;
 use crate::model::Model;
 use crate::optim::Adam;
+use crate::{CheckpointError, Error};
 
 /// Training progress, saved with the tensors.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -61,10 +61,11 @@ const PROGRESS: &str = "progress.json";
 const LOSSES: &str = "progress.losses";
 
 fn err(path: &Path, what: impl Into<String>) -> Error {
-    Error::Checkpoint {
+    CheckpointError::Damaged {
         path: path.to_path_buf(),
         what: what.into(),
     }
+    .into()
 }
 
 /// A tensor of its own on the CPU, laid out plainly: training keeps
@@ -135,7 +136,10 @@ pub struct Loaded {
 /// Reads a checkpoint.
 pub fn load(path: &Path) -> Result<Loaded, Error> {
     if !path.exists() {
-        return Err(err(path, "no such checkpoint"));
+        return Err(CheckpointError::Missing {
+            path: path.to_path_buf(),
+        }
+        .into());
     }
     let named: BTreeMap<String, Tensor> = Tensor::load_multi(path)
         .map_err(|e| err(path, format!("cannot read ({e})")))?

@@ -10,12 +10,12 @@ use std::path::{Path, PathBuf};
 use meter::Meter;
 use tch::{Device, Tensor};
 
-use crate::Error;
 use crate::checkpoint;
 use crate::data::loader::read_batch;
 use crate::data::{Dataset, Needs};
 use crate::model::{Arch, Model};
 use crate::train::{Pick, RunDir};
+use crate::{CheckpointError, DataError, Error};
 
 pub use crate::loss::Embeddings;
 
@@ -28,10 +28,10 @@ pub fn compute(
     progress: bool,
 ) -> Result<Embeddings, Error> {
     if model.net.config().arch != Arch::Squeeze {
-        return Err(Error::Data {
+        return Err(DataError::NotSqueeze {
             path: ds.dir.clone(),
-            what: "embeddings come from a squeeze network".into(),
-        });
+        }
+        .into());
     }
     let bar = if progress {
         Meter::new("embed", ds.len() as u64, "frames")
@@ -82,26 +82,26 @@ pub fn cached(
 ) -> Result<Embeddings, Error> {
     let run = RunDir(squeeze.to_path_buf());
     if run.checkpoint(pick).is_none() {
-        return Err(Error::Checkpoint {
+        return Err(CheckpointError::NoSqueezeCheckpoint {
             path: squeeze.to_path_buf(),
-            what: "no squeeze checkpoint here (train one with `agent train squeeze`)".into(),
-        });
+        }
+        .into());
     }
     let (config, model, prog) = run.load_model(device, pick)?;
     let path = cache_path(squeeze, ds, prog.step);
     if path.exists() {
-        let named = Tensor::load_multi(&path).map_err(|e| Error::Checkpoint {
+        let named = Tensor::load_multi(&path).map_err(|e| CheckpointError::UnreadableCache {
             path: path.clone(),
-            what: format!("cannot read ({e}); delete it to recompute"),
+            reason: e.to_string(),
         })?;
         let get = |k: &str| {
             named
                 .iter()
                 .find(|(n, _)| n == k)
                 .map(|(_, t)| t.shallow_clone())
-                .ok_or_else(|| Error::Checkpoint {
+                .ok_or_else(|| CheckpointError::MissingTensor {
                     path: path.clone(),
-                    what: format!("no '{k}' tensor; delete it to recompute"),
+                    name: k.to_string(),
                 })
         };
         let e = Embeddings {

@@ -15,6 +15,7 @@
 //! - [`checkpoint`]: model + optimizer + progress in one atomic file.
 //! - [`train`]: the training loop, its profiles, metrics and plots.
 //! - [`embed`]: the squeeze network's embeddings, computed once and cached.
+//! - [`error`]: what can go wrong, as types that name the file.
 //! - [`policy`]: a trained network as a [`sim::driver::Driver`].
 //! - [`probe`]: open-loop go/stop decisions by situation, beside the expert's.
 //! - [`ship`]: a trained run reduced to its driving weights under `models/`.
@@ -23,6 +24,7 @@
 pub mod checkpoint;
 pub mod data;
 pub mod embed;
+pub mod error;
 pub mod loss;
 pub mod model;
 pub mod optim;
@@ -32,42 +34,7 @@ pub mod ship;
 pub mod speed;
 pub mod train;
 
-use std::path::PathBuf;
-
-/// What can go wrong in this crate; every variant names the file or place.
-#[derive(Debug, thiserror::Error)]
-pub enum Error {
-    /// The training data is unusable.
-    #[error("{path}: {what}")]
-    Data {
-        /// Where.
-        path: PathBuf,
-        /// What is wrong.
-        what: String,
-    },
-    /// An episode file is damaged.
-    #[error(transparent)]
-    File(#[from] sim::dataset::FileError),
-    /// Reading or writing failed.
-    #[error("{path}: {source}")]
-    Io {
-        /// Where.
-        path: PathBuf,
-        /// The cause.
-        source: std::io::Error,
-    },
-    /// A checkpoint or embedding cache is missing, damaged or does not fit.
-    #[error("{path}: {what}")]
-    Checkpoint {
-        /// Where.
-        path: PathBuf,
-        /// What is wrong.
-        what: String,
-    },
-    /// libtorch refused an operation.
-    #[error("libtorch: {0}")]
-    Torch(#[from] tch::TchError),
-}
+pub use error::{CheckpointError, DataError, Error};
 
 /// The device to train and drive on: `"cpu"`, `"cuda"`, `"cuda:N"` or
 /// `"auto"` (the first GPU when there is one).

@@ -13,7 +13,7 @@ use rand_chacha::ChaCha8Rng;
 use sim::dataset::EpisodeReader;
 
 use super::{Batch, Dataset, Needs};
-use crate::Error;
+use crate::{DataError, Error};
 
 /// Uniform sampling with replacement, as the original's `RandomSampler`.
 #[derive(Debug)]
@@ -84,12 +84,9 @@ impl Loader {
 
     /// The next batch; an error when a frame could not be read.
     pub fn next_batch(&self) -> Result<Batch, Error> {
-        self.rx.recv().unwrap_or_else(|_| {
-            Err(Error::Data {
-                path: "loader".into(),
-                what: "the loader thread stopped".into(),
-            })
-        })
+        self.rx
+            .recv()
+            .unwrap_or_else(|_| Err(DataError::LoaderStopped.into()))
     }
 }
 

@@ -10,9 +10,9 @@ use sim::Command;
 use sim::dataset::{EpisodeReader, Frame};
 use tch::{Device, Kind, Tensor};
 
-use crate::Error;
 use crate::loss::Targets;
 use crate::model::Input;
+use crate::{DataError, Error};
 
 /// Frames per hour at the collector's 10 Hz.
 pub const FRAMES_PER_HOUR: f64 = 36_000.0;
@@ -40,9 +40,9 @@ impl Dataset {
     /// Indexes the episodes of `dir`, in order, until `hours` of frames
     /// (all of them when `None`), as SAM loads its 10 hours.
     pub fn open(dir: &Path, hours: Option<f64>) -> Result<Self, Error> {
-        let list = sim::dataset::episodes(dir).map_err(|e| Error::Data {
+        let list = sim::dataset::episodes(dir).map_err(|e| DataError::Unlistable {
             path: dir.to_path_buf(),
-            what: format!("cannot list episodes: {e}"),
+            reason: e.to_string(),
         })?;
         let limit = hours.map(|h| (h * FRAMES_PER_HOUR).round() as usize);
         let mut files = Vec::new();
@@ -55,11 +55,14 @@ impl Dataset {
             }
             let r = EpisodeReader::open(&path)?;
             let s = (r.meta.height as i64, r.meta.width as i64);
-            if *shape.get_or_insert(s) != s {
-                return Err(Error::Data {
+            let earlier = *shape.get_or_insert(s);
+            if earlier != s {
+                return Err(DataError::FrameSize {
                     path,
-                    what: format!("frames are {}×{}, earlier episodes {:?}", s.0, s.1, shape),
-                });
+                    size: s,
+                    earlier,
+                }
+                .into());
             }
             bytes += std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
             let f = files.len() as u32;
@@ -70,10 +73,10 @@ impl Dataset {
             frames.truncate(l);
         }
         let Some(shape) = shape.filter(|_| !frames.is_empty()) else {
-            return Err(Error::Data {
+            return Err(DataError::NoFrames {
                 path: dir.to_path_buf(),
-                what: "no frames (no episode_*.sam files, or all empty)".into(),
-            });
+            }
+            .into());
         };
         Ok(Self {
             dir: dir.to_path_buf(),

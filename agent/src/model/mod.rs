@@ -246,10 +246,11 @@ impl Model {
     /// channels differ (the squeeze network's 6) is skipped. Returns how
     /// many tensors were copied.
     pub fn load_backbone(&mut self, path: &std::path::Path) -> Result<usize, crate::Error> {
-        let named = Tensor::load_multi(path).map_err(|e| crate::Error::Checkpoint {
-            path: path.to_path_buf(),
-            what: format!("cannot read backbone weights ({e})"),
-        })?;
+        let named =
+            Tensor::load_multi(path).map_err(|e| crate::CheckpointError::UnreadableWeights {
+                path: path.to_path_buf(),
+                reason: e.to_string(),
+            })?;
         let prefixes = ["seg.", "rgb_perception.", "rgb_intentions."];
         let mut vars = self.vs.variables();
         let mut copied = 0;
@@ -267,10 +268,10 @@ impl Model {
             }
         }
         if copied == 0 {
-            return Err(crate::Error::Checkpoint {
+            return Err(crate::CheckpointError::NoBackboneMatch {
                 path: path.to_path_buf(),
-                what: "no tensor matched a ResNet variable (expected torchvision names such as layer1.0.conv1.weight)".into(),
-            });
+            }
+            .into());
         }
         Ok(copied)
     }

@@ -25,13 +25,13 @@ use tch::Device;
 pub use config::{NetKind, Precision, Profile, TrainConfig};
 pub use pick::Pick;
 
-use crate::Error;
 use crate::checkpoint::{self, Pending, Progress};
 use crate::data::loader::{Loader, read_batch};
 use crate::data::{Dataset, Needs};
 use crate::loss::{self, Embeddings};
 use crate::model::Model;
 use crate::optim::{Adam, Optimizer};
+use crate::{CheckpointError, DataError, Error};
 use metrics::Record;
 
 /// Files of a run directory.
@@ -71,12 +71,14 @@ impl RunDir {
             path: path.clone(),
             source: e,
         })?;
-        ron::from_str(&text).map_err(|e| Error::Checkpoint {
-            path,
-            what: format!(
-                "line {}, column {}: {}",
-                e.span.start.line, e.span.start.col, e.code
-            ),
+        ron::from_str(&text).map_err(|e| {
+            CheckpointError::BadConfig {
+                path,
+                line: e.span.start.line,
+                column: e.span.start.col,
+                reason: e.code.to_string(),
+            }
+            .into()
         })
     }
 
@@ -89,10 +91,11 @@ impl RunDir {
         pick: Pick,
     ) -> Result<(TrainConfig, Model, Progress), Error> {
         let config = self.read_config()?;
-        let path = self.checkpoint(pick).ok_or_else(|| Error::Checkpoint {
-            path: self.0.clone(),
-            what: "no checkpoint here (stale.ckpt, best.ckpt or last.ckpt)".into(),
-        })?;
+        let path = self
+            .checkpoint(pick)
+            .ok_or_else(|| CheckpointError::NoCheckpoint {
+                path: self.0.clone(),
+            })?;
         let ck = checkpoint::load(&path)?;
         let mut model = Model::new(config.model(), device, config.seed);
         if config.precision == Precision::Bf16 {
@@ -215,9 +218,10 @@ pub fn train(
             progress.step += 1;
             let total = l.total.double_value(&[]);
             if !total.is_finite() {
-                return Err(Error::Data {
+                return Err(Error::Diverged {
                     path: out.to_path_buf(),
-                    what: format!("the loss became {total} at step {}", progress.step),
+                    value: total,
+                    step: progress.step,
                 });
             }
             losses.push(total as f32);
@@ -269,23 +273,19 @@ fn check_inputs(
     mimic: Option<&MimicTargets>,
     out: &Path,
 ) -> Result<(), Error> {
-    if config.net.mimics() != mimic.is_some() {
-        return Err(Error::Data {
-            path: out.to_path_buf(),
-            what: if config.net.mimics() {
-                "the mimic network needs the squeeze network's embeddings".into()
-            } else {
-                "only the mimic network uses embeddings".into()
-            },
-        });
-    }
-    if let Some(m) = mimic
-        && m.train.len() != data.len()
-    {
-        return Err(Error::Data {
-            path: data.dir.clone(),
-            what: format!("{} frames but {} embeddings", data.len(), m.train.len()),
-        });
+    let path = out.to_path_buf();
+    match (config.net.mimics(), mimic) {
+        (true, None) => return Err(DataError::NeedsEmbeddings { path }.into()),
+        (false, Some(_)) => return Err(DataError::UnwantedEmbeddings { path }.into()),
+        (true, Some(m)) if m.train.len() != data.len() => {
+            return Err(DataError::EmbeddingCount {
+                path: data.dir.clone(),
+                frames: data.len(),
+                embeddings: m.train.len(),
+            }
+            .into());
+        }
+        _ => {}
     }
     Ok(())
 }
@@ -323,12 +323,7 @@ fn start_or_resume(
     }
     let saved = run.read_config()?;
     if !saved.same_run(config) {
-        return Err(Error::Checkpoint {
-            path: run.config(),
-            what:
-                "this run was started with other settings; use another --out or the same settings"
-                    .into(),
-        });
+        return Err(CheckpointError::OtherSettings { path: run.config() }.into());
     }
     let ck = checkpoint::load(&run.last())?;
     ck.restore_model(&mut model)?;
@@ -434,9 +429,9 @@ fn save_last(
     let title = format!("{} — step {}", run.0.display(), progress.step);
     metrics::plot(&records, &title)
         .save(run.plot())
-        .map_err(|e| Error::Data {
+        .map_err(|e| Error::Plot {
             path: run.plot(),
-            what: e.to_string(),
+            reason: e.to_string(),
         })
 }
 
@@ -481,19 +476,20 @@ impl<'a> ValSet<'a> {
         };
         let indices = (0..n).map(|k| k * ds.len() / n).collect();
         if config.net.mimics() && embeddings.is_none() {
-            return Err(Error::Data {
+            return Err(DataError::ValidationNeedsEmbeddings {
                 path: ds.dir.clone(),
-                what: "the mimic network's validation needs the squeeze embeddings of this set"
-                    .into(),
-            });
+            }
+            .into());
         }
         if let Some(e) = embeddings
             && e.len() != ds.len()
         {
-            return Err(Error::Data {
+            return Err(DataError::EmbeddingCount {
                 path: ds.dir.clone(),
-                what: format!("{} frames but {} embeddings", ds.len(), e.len()),
-            });
+                frames: ds.len(),
+                embeddings: e.len(),
+            }
+            .into());
         }
         Ok(Self {
             ds,
