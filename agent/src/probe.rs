@@ -92,8 +92,9 @@ impl Situation {
         }
     }
 
+    /// Its row: [`Situation::ALL`] lists the variants in declaration order.
     fn index(self) -> usize {
-        Self::ALL.iter().position(|&s| s == self).expect("listed")
+        self as usize
     }
 }
 
@@ -190,14 +191,17 @@ pub fn probe(
     let all: Vec<usize> = (0..ds.len()).collect();
     for chunk in all.chunks(batch.max(1)) {
         let b = read_batch(ds, &mut readers, chunk, needs)?;
+        let expert: Vec<bool> = (0..b.n)
+            .map(|k| goes(b.controls[k * 3 + 1] as f64, b.controls[k * 3 + 2] as f64))
+            .collect();
         let situations: Vec<Situation> = chunk
             .iter()
             .enumerate()
-            .map(|(k, &g)| history.next(ds.frames[g].0, &b, k))
+            .map(|(k, &g)| history.next(ds.frames[g].0, &b, k, expert[k]))
             .collect();
-        for (k, s) in situations.iter().enumerate() {
+        for (s, &e) in situations.iter().zip(&expert) {
             report.frames[s.index()] += 1;
-            report.expert_goes[s.index()] += expert_goes(&b, k) as u64;
+            report.expert_goes[s.index()] += e as u64;
         }
         let (input, _) = b.to_device(device);
         let outs: Vec<Output> = nets
@@ -225,7 +229,7 @@ pub fn probe(
                 let e = &b.controls[k * 3..k * 3 + 3];
                 let net_goes = goes(th, br);
                 cell.goes += net_goes as u64;
-                cell.agrees += (net_goes == expert_goes(&b, k)) as u64;
+                cell.agrees += (net_goes == expert[k]) as u64;
                 cell.control_error += ((st - e[0] as f64).abs()
                     + (th - e[1] as f64).abs()
                     + (br - e[2] as f64).abs())
@@ -246,10 +250,6 @@ pub fn probe(
     Ok(report)
 }
 
-fn expert_goes(b: &Batch, k: usize) -> bool {
-    goes(b.controls[k * 3 + 1] as f64, b.controls[k * 3 + 2] as f64)
-}
-
 /// Whether the car has stood at a light since it last moved, frame by
 /// frame in episode order.
 #[derive(Debug, Default)]
@@ -259,8 +259,9 @@ struct History {
 }
 
 impl History {
-    /// The situation of frame `k` of `b`, from file `file`.
-    fn next(&mut self, file: u32, b: &Batch, k: usize) -> Situation {
+    /// The situation of frame `k` of `b`, from file `file`, where the
+    /// expert goes or not.
+    fn next(&mut self, file: u32, b: &Batch, k: usize, expert_goes: bool) -> Situation {
         if self.file != Some(file) {
             *self = History {
                 file: Some(file),
@@ -271,7 +272,7 @@ impl History {
         let s = Situation::of(
             b.speed[k],
             [i[0], i[1], i[2]],
-            expert_goes(b, k),
+            expert_goes,
             self.waited_at_light,
         );
         match s {
@@ -379,6 +380,13 @@ mod tests {
             Situation::of(5.0, free, false, false),
             Situation::MovingFree
         );
+    }
+
+    #[test]
+    fn each_situation_has_its_own_row_in_table_order() {
+        for (i, s) in Situation::ALL.iter().enumerate() {
+            assert_eq!(s.index(), i, "{s:?}");
+        }
     }
 
     #[test]

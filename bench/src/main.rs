@@ -264,7 +264,7 @@ fn run_suite(name: &str, a: RunArgs, scores: &[Score], tasks: &[&str]) -> Result
     let wall = t0.elapsed().as_secs_f64();
     // Read back everything this driver has for the suite (every shard's
     // file), keep the planned episodes.
-    let recs: Vec<EpisodeRecord> = read_all(&dir)?
+    let recs: Vec<EpisodeRecord> = shard::read_all(&dir)?
         .into_iter()
         .filter(|r| wanted.contains(&r.spec.key))
         .collect();
@@ -337,21 +337,6 @@ fn infractions(recs: &[EpisodeRecord]) -> String {
     s
 }
 
-/// The records of every results file in a driver's directory
-/// (`episodes.jsonl`, then the shards'), each episode once, in file order.
-fn read_all(dir: &Path) -> Result<Vec<EpisodeRecord>> {
-    let mut seen = std::collections::BTreeSet::new();
-    let mut out = Vec::new();
-    for f in shard::result_files(dir) {
-        for r in record::read(&f)? {
-            if seen.insert(r.spec.key.clone()) {
-                out.push(r);
-            }
-        }
-    }
-    Ok(out)
-}
-
 fn write(path: &Path, bytes: &[u8]) -> Result<()> {
     sim::fsutil::write_atomic(path, bytes).with_context(|| format!("writing {}", path.display()))
 }
@@ -376,7 +361,7 @@ fn report(dir: &Path, out: Option<&Path>) -> Result<()> {
         names.sort();
         for d in names {
             if !shard::result_files(&d).is_empty() {
-                let recs = read_all(&d)?;
+                let recs = shard::read_all(&d)?;
                 runs.push((
                     d.file_name()
                         .unwrap_or_default()

@@ -7,9 +7,10 @@
 //! the shards' records together are exactly an unsharded run's; the
 //! tables read every results file of a driver's directory.
 
+use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 
-use crate::record::EpisodeSpec;
+use crate::record::{self, EpisodeRecord, EpisodeSpec, RecordError};
 
 /// Shard `index` (0-based) of `count`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -116,6 +117,21 @@ pub fn result_files(dir: &Path) -> Vec<PathBuf> {
         .collect();
     files.sort();
     files
+}
+
+/// The records of every results file in a driver's directory
+/// (`episodes.jsonl`, then the shards'), each episode once, in file order.
+pub fn read_all(dir: &Path) -> Result<Vec<EpisodeRecord>, RecordError> {
+    let mut seen = BTreeSet::new();
+    let mut out = Vec::new();
+    for f in result_files(dir) {
+        for r in record::read(&f)? {
+            if seen.insert(r.spec.key.clone()) {
+                out.push(r);
+            }
+        }
+    }
+    Ok(out)
 }
 
 #[cfg(test)]

@@ -57,3 +57,21 @@ pub fn write_gif(
     }
     write_atomic(path, &bytes)
 }
+
+/// Writes `img` as a PNG to `path` (atomically, as [`write_atomic`]).
+pub fn write_png<P>(
+    path: &Path,
+    img: &image::ImageBuffer<P, Vec<P::Subpixel>>,
+) -> std::io::Result<()>
+where
+    P: image::PixelWithColorType,
+    [P::Subpixel]: image::EncodableLayout,
+{
+    let mut bytes = Vec::new();
+    img.write_to(
+        &mut std::io::Cursor::new(&mut bytes),
+        image::ImageFormat::Png,
+    )
+    .map_err(std::io::Error::other)?;
+    write_atomic(path, &bytes)
+}

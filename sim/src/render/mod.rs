@@ -218,13 +218,12 @@ impl Renderer {
     /// else Mesa's lavapipe), GL on a GPU, software GL only with
     /// `SAMDRIVE_GL=1`.
     pub fn new() -> Result<Self, RenderError> {
+        let backends = wgpu::Backends::VULKAN | wgpu::Backends::GL;
         let instance = wgpu::Instance::new(wgpu::InstanceDescriptor {
-            backends: wgpu::Backends::VULKAN | wgpu::Backends::GL,
+            backends,
             ..wgpu::InstanceDescriptor::new_without_display_handle()
         });
-        let mut adapters = pollster::block_on(
-            instance.enumerate_adapters(wgpu::Backends::VULKAN | wgpu::Backends::GL),
-        );
+        let mut adapters = pollster::block_on(instance.enumerate_adapters(backends));
         let candidates: Vec<adapter::Candidate> = adapters
             .iter()
             .map(|a| adapter::Candidate::of(&a.get_info()))

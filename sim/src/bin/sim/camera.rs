@@ -105,12 +105,7 @@ pub fn run_render(args: RenderArgs) -> Result<()> {
     };
     let cols = if contact_sheet { 2 } else { 1 };
     let sheet = draw_sheet(&mut renderer, &scene, &world, &weathers, cols)?;
-    let mut bytes = Vec::new();
-    sheet.write_to(
-        &mut std::io::Cursor::new(&mut bytes),
-        image::ImageFormat::Png,
-    )?;
-    fsutil::write_atomic(&out, &bytes)?;
+    fsutil::write_png(&out, &sheet)?;
     let mut text = String::new();
     writeln!(
         text,
@@ -209,57 +204,83 @@ fn bench_render_worker(
 ) -> Result<WorkerResult> {
     // Every worker reaches the barrier, also one whose set-up failed (a
     // renderer refused, say): the others would otherwise wait forever.
-    let ready = bench_render_setup(traffic, k, frames, spawn, weather);
+    let ready = Prepared::new(traffic, k, frames, spawn, weather);
     start.wait();
-    let (t, looks, recorded, step_s, mut renderer, scene, before) = ready?;
+    let Prepared {
+        town,
+        looks,
+        recorded,
+        step_s,
+        mut renderer,
+        scene,
+        before,
+    } = ready?;
     let t0 = std::time::Instant::now();
     for m in &recorded {
-        renderer.render_frame(&scene, &t, m, &looks, weather)?;
+        renderer.render_frame(&scene, &town, m, &looks, weather)?;
     }
     let wall = t0.elapsed();
     let s = renderer.stats().since(&before);
     Ok((renderer.adapter().to_string(), wall, step_s, s))
 }
 
-/// What a bench-render worker prepares before the clock starts: its town,
-/// looks, `frames` recorded frames of its own world, the world step time
-/// per frame, and a renderer warmed up (shaders, the sun's ground bake).
-#[allow(clippy::type_complexity)]
-fn bench_render_setup(
-    traffic: &TrafficArgs,
-    k: usize,
-    frames: u64,
-    spawn: usize,
-    weather: &Weather,
-) -> Result<(
-    Arc<sim::Town>,
-    Looks,
-    Vec<sim::world::Measurements>,
-    f64,
-    Renderer,
-    TownScene,
-    RenderStats,
-)> {
-    let (t, mut world) = traffic.world(1 + k as u64, Some(spawn + k))?;
-    let looks = Looks::of(&world);
-    let t0 = std::time::Instant::now();
-    let mut recorded = Vec::with_capacity(frames as usize);
-    for _ in 0..frames {
-        world.step(Control {
-            throttle: 0.3,
-            ..Control::default()
-        });
-        recorded.push(world.measurements().clone());
+/// What a bench-render worker prepares before the clock starts.
+struct Prepared {
+    /// Its town.
+    town: Arc<sim::Town>,
+    /// The looks of its world's agents.
+    looks: Looks,
+    /// Its world's frames, recorded before rendering.
+    recorded: Vec<sim::world::Measurements>,
+    /// World step time per frame, s.
+    step_s: f64,
+    /// A renderer, warmed up (shaders, the sun's ground bake).
+    renderer: Renderer,
+    /// The town's prepared scene.
+    scene: TownScene,
+    /// The renderer's statistics after the warm-up.
+    before: RenderStats,
+}
+
+impl Prepared {
+    /// Worker `k`'s world stepped and recorded for `frames` frames, and its
+    /// renderer warmed up.
+    fn new(
+        traffic: &TrafficArgs,
+        k: usize,
+        frames: u64,
+        spawn: usize,
+        weather: &Weather,
+    ) -> Result<Self> {
+        let (town, mut world) = traffic.world(1 + k as u64, Some(spawn + k))?;
+        let looks = Looks::of(&world);
+        let t0 = std::time::Instant::now();
+        let mut recorded = Vec::with_capacity(frames as usize);
+        for _ in 0..frames {
+            world.step(Control {
+                throttle: 0.3,
+                ..Control::default()
+            });
+            recorded.push(world.measurements().clone());
+        }
+        let step_s = t0.elapsed().as_secs_f64() / frames as f64;
+        let mut renderer = Renderer::new()?;
+        let scene = renderer.prepare(&town)?;
+        // Warm-up: shader compilation and the sun's ground bake.
+        for m in recorded.iter().take(10) {
+            renderer.render_frame(&scene, &town, m, &looks, weather)?;
+        }
+        let before = renderer.stats();
+        Ok(Self {
+            town,
+            looks,
+            recorded,
+            step_s,
+            renderer,
+            scene,
+            before,
+        })
     }
-    let step_s = t0.elapsed().as_secs_f64() / frames as f64;
-    let mut renderer = Renderer::new()?;
-    let scene = renderer.prepare(&t)?;
-    // Warm-up: shader compilation and the sun's ground bake.
-    for m in recorded.iter().take(10) {
-        renderer.render_frame(&scene, &t, m, &looks, weather)?;
-    }
-    let before = renderer.stats();
-    Ok((t, looks, recorded, step_s, renderer, scene, before))
 }
 
 /// `sim bench-render`'s report: the rate over all workers (the slowest

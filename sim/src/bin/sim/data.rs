@@ -284,12 +284,7 @@ fn run_stats(args: StatsArgs) -> Result<()> {
     let mut text = sim::dataset::stats::report(&s);
     let png = png.unwrap_or_else(|| dir.join("stats.png"));
     let img = sim::dataset::stats::picture(&s);
-    let mut bytes = Vec::new();
-    img.write_to(
-        &mut std::io::Cursor::new(&mut bytes),
-        image::ImageFormat::Png,
-    )?;
-    fsutil::write_atomic(&png, &bytes).with_context(|| format!("writing {}", png.display()))?;
+    fsutil::write_png(&png, &img).with_context(|| format!("writing {}", png.display()))?;
     writeln!(text, "wrote {}", png.display())?;
     emit(&text)
 }

@@ -184,12 +184,7 @@ pub fn run_map(args: MapArgs) -> Result<()> {
             route,
         },
     );
-    let mut bytes = Vec::new();
-    img.write_to(
-        &mut std::io::Cursor::new(&mut bytes),
-        image::ImageFormat::Png,
-    )?;
-    fsutil::write_atomic(&out, &bytes).with_context(|| format!("writing {}", out.display()))?;
+    fsutil::write_png(&out, &img).with_context(|| format!("writing {}", out.display()))?;
     let mut text = String::new();
     writeln!(
         text,

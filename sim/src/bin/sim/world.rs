@@ -119,12 +119,7 @@ pub fn run_world(args: RunArgs) -> Result<()> {
         fsutil::write_gif(path, &gif_frames, 100, 100)
             .with_context(|| format!("writing {}", path.display()))?;
         let png = path.with_extension("png");
-        let mut bytes = Vec::new();
-        last.write_to(
-            &mut std::io::Cursor::new(&mut bytes),
-            image::ImageFormat::Png,
-        )?;
-        fsutil::write_atomic(&png, &bytes)?;
+        fsutil::write_png(&png, last)?;
         writeln!(
             text,
             "\nwrote {} ({} frames) and {}",
