@@ -93,33 +93,94 @@ pub fn save(
     if let Some(a) = adam {
         named.extend(a.state().into_iter().map(|(k, t)| (k, owned(&t))));
     }
+    // In name order: the variable store is a hash map, and the same
+    // weights must give the same file, byte for byte.
+    named.sort_by(|a, b| a.0.cmp(&b.0));
     let json = serde_json::to_vec(progress).expect("progress serialises");
     named.push((PROGRESS.into(), Tensor::from_slice(&json)));
     named.push((LOSSES.into(), Tensor::from_slice(losses)));
     save_tensors(path, &named)
 }
 
-/// Writes named tensors to `path` as one file: to a temporary name beside
-/// it, synced, then renamed, so a reader never sees half a file. Checkpoints
-/// and the embedding cache both go through here.
+/// Writes named tensors to `path` as one file: serialised in memory, then
+/// written to a temporary name beside it, synced and renamed
+/// ([`sim::fsutil::write_atomic`]), so a reader never sees half a file.
+/// libtorch does not write the file itself: its archive writer, failing
+/// mid-file (a full disk), throws from a destructor and aborts the process;
+/// here a failed write is an error naming the file, and the temporary file
+/// is removed. Checkpoints and the embedding cache both go through here.
 pub fn save_tensors<S: AsRef<str>, T: AsRef<Tensor>>(
     path: &Path,
     named: &[(S, T)],
 ) -> Result<(), Error> {
+    let bytes = serialise(path, named)?;
+    sim::fsutil::write_atomic(path, &bytes).map_err(|e| Error::Io {
+        path: path.to_path_buf(),
+        source: e,
+    })
+}
+
+/// The archive's bytes, written by libtorch into an anonymous memory file
+/// (Linux: `memfd`), which no full disk can cut short. libtorch is given
+/// the file through a symbolic link named `archive` beside `path`,
+/// because it names the archive's members after the file it writes (a
+/// fixed name keeps the bytes the same from run to run). tch's stream
+/// writer is not used: it makes a slice from the null pointer libtorch
+/// passes, which is undefined behaviour.
+#[cfg(target_os = "linux")]
+fn serialise<S: AsRef<str>, T: AsRef<Tensor>>(
+    path: &Path,
+    named: &[(S, T)],
+) -> Result<Vec<u8>, Error> {
+    use std::io::{Read, Seek, SeekFrom};
+    use std::os::fd::AsRawFd;
     let io = |p: &Path| {
         let p = p.to_path_buf();
         move |e| Error::Io { path: p, source: e }
     };
-    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).map_err(io(dir))?;
-    }
+    let dir = path
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    std::fs::create_dir_all(dir).map_err(io(dir))?;
+    let mem = memfd::MemfdOptions::default()
+        .create("samdrive-archive")
+        .map_err(|e| err(path, format!("cannot create a memory file: {e}")))?;
+    let mut file = mem.into_file();
+    let link_dir = dir.join(format!(".archive.{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&link_dir);
+    std::fs::create_dir(&link_dir).map_err(io(&link_dir))?;
+    let link = link_dir.join("archive");
+    let saved = std::os::unix::fs::symlink(format!("/proc/self/fd/{}", file.as_raw_fd()), &link)
+        .map_err(io(&link))
+        .and_then(|()| Tensor::save_multi(named, &link).map_err(|e| err(path, e.to_string())));
+    let _ = std::fs::remove_dir_all(&link_dir);
+    saved?;
+    let mut bytes = Vec::new();
+    file.seek(SeekFrom::Start(0))
+        .and_then(|_| file.read_to_end(&mut bytes))
+        .map_err(io(path))?;
+    Ok(bytes)
+}
+
+/// The archive's bytes, written by libtorch to a temporary file (on a full
+/// disk libtorch may abort here; Linux avoids that through a memory file).
+#[cfg(not(target_os = "linux"))]
+fn serialise<S: AsRef<str>, T: AsRef<Tensor>>(
+    path: &Path,
+    named: &[(S, T)],
+) -> Result<Vec<u8>, Error> {
     let name = path.file_name().unwrap_or_default().to_string_lossy();
     let tmp = path.with_file_name(format!(".{name}.tmp{}", std::process::id()));
-    Tensor::save_multi(named, &tmp).map_err(|e| err(&tmp, e.to_string()))?;
-    std::fs::File::open(&tmp)
-        .and_then(|f| f.sync_all())
-        .map_err(io(&tmp))?;
-    std::fs::rename(&tmp, path).map_err(io(path))
+    let saved = Tensor::save_multi(named, &tmp).map_err(|e| err(&tmp, e.to_string()));
+    let bytes = saved.and_then(|()| {
+        std::fs::read(&tmp).map_err(|e| Error::Io {
+            path: tmp.clone(),
+            source: e,
+        })
+    });
+    let _ = std::fs::remove_file(&tmp);
+    bytes
 }
 
 /// A checkpoint read back.
@@ -141,8 +202,8 @@ pub fn load(path: &Path) -> Result<Loaded, Error> {
         }
         .into());
     }
-    let named: BTreeMap<String, Tensor> = Tensor::load_multi(path)
-        .map_err(|e| err(path, format!("cannot read ({e})")))?
+    let named: BTreeMap<String, Tensor> = crate::archive::load(path)
+        .map_err(|e| err(path, e))?
         .into_iter()
         .collect();
     let json = named

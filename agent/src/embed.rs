@@ -70,6 +70,52 @@ pub fn cache_path(squeeze: &Path, ds: &Dataset, step: u64) -> PathBuf {
         .join(format!("{}-step{step}.ot", ds.fingerprint()))
 }
 
+/// The embeddings in the cache file `path`, when they are `frames` of
+/// them (`None`: a cache of another dataset's size, to be recomputed). A
+/// damaged file, a missing tensor, or tensors of the wrong kind or shape
+/// are errors naming the file.
+pub fn read_cache(path: &Path, frames: usize) -> Result<Option<Embeddings>, Error> {
+    let named = crate::archive::load(path).map_err(|e| CheckpointError::UnreadableCache {
+        path: path.to_path_buf(),
+        reason: e,
+    })?;
+    let get = |k: &str, width: i64| {
+        let t = named
+            .iter()
+            .find(|(n, _)| n == k)
+            .map(|(_, t)| t.shallow_clone())
+            .ok_or_else(|| CheckpointError::MissingTensor {
+                path: path.to_path_buf(),
+                name: k.to_string(),
+            })?;
+        if t.kind() != tch::Kind::Float || t.dim() != 2 || t.size()[1] != width {
+            return Err(CheckpointError::UnreadableCache {
+                path: path.to_path_buf(),
+                reason: format!(
+                    "'{k}' is {:?} of shape {:?}, embeddings are float of shape [frames, {width}]",
+                    t.kind(),
+                    t.size()
+                ),
+            });
+        }
+        Ok(t)
+    };
+    let e = Embeddings {
+        p: get("p", crate::model::head::PERCEPTION)?,
+        m: get("m", crate::model::head::EMBED)?,
+        i: get("i", crate::model::head::EMBED)?,
+    };
+    let n = e.p.size()[0];
+    if e.m.size()[0] != n || e.i.size()[0] != n {
+        return Err(CheckpointError::UnreadableCache {
+            path: path.to_path_buf(),
+            reason: "its three tensors have different frame counts".into(),
+        }
+        .into());
+    }
+    Ok((n == frames as i64).then_some(e))
+}
+
 /// The embeddings of `ds` by the squeeze run in `squeeze` at checkpoint
 /// `pick`: read from the cache, or computed and cached. The cache is keyed
 /// by the step of the weights, so each checkpoint has its own.
@@ -89,29 +135,10 @@ pub fn cached(
     }
     let (config, model, prog) = run.load_model(device, pick)?;
     let path = cache_path(squeeze, ds, prog.step);
-    if path.exists() {
-        let named = Tensor::load_multi(&path).map_err(|e| CheckpointError::UnreadableCache {
-            path: path.clone(),
-            reason: e.to_string(),
-        })?;
-        let get = |k: &str| {
-            named
-                .iter()
-                .find(|(n, _)| n == k)
-                .map(|(_, t)| t.shallow_clone())
-                .ok_or_else(|| CheckpointError::MissingTensor {
-                    path: path.clone(),
-                    name: k.to_string(),
-                })
-        };
-        let e = Embeddings {
-            p: get("p")?,
-            m: get("m")?,
-            i: get("i")?,
-        };
-        if e.len() == ds.len() {
-            return Ok(e);
-        }
+    if path.exists()
+        && let Some(e) = read_cache(&path, ds.len())?
+    {
+        return Ok(e);
     }
     let e = compute(&model, ds, config.batch, device, progress)?;
     checkpoint::save_tensors(&path, &[("p", &e.p), ("m", &e.m), ("i", &e.i)])?;

@@ -45,6 +45,9 @@ pub enum Error {
         /// The cause.
         source: std::io::Error,
     },
+    /// Another run is training into the same directory.
+    #[error(transparent)]
+    Lock(#[from] sim::lock::LockError),
     /// libtorch refused an operation.
     #[error("libtorch: {0}")]
     Torch(#[from] tch::TchError),

@@ -12,7 +12,8 @@
 //! - [`optim`]: Adam over flat parameter and gradient buffers (its state
 //!   saved in checkpoints), and mixed precision: bfloat16 passes, fp32
 //!   master weights.
-//! - [`checkpoint`]: model + optimizer + progress in one atomic file.
+//! - [`archive`]: tensor files walked and checksummed before libtorch reads
+//!   them; [`checkpoint`]: model + optimizer + progress in one atomic file.
 //! - [`train`]: the training loop, its profiles, metrics and plots.
 //! - [`embed`]: the squeeze network's embeddings, computed once and cached.
 //! - [`error`]: what can go wrong, as types that name the file.
@@ -21,6 +22,7 @@
 //! - [`ship`]: a trained run reduced to its driving weights under `models/`.
 //! - [`speed`]: training-step and inference speed (`agent bench`).
 
+pub mod archive;
 pub mod checkpoint;
 pub mod data;
 pub mod embed;

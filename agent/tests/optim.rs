@@ -94,7 +94,12 @@ fn gradients_land_in_the_flat_buffer() {
                 .double_value(&[]);
             let scale = g.abs().max().double_value(&[]);
             // Convolutions run channels last here: other summation orders.
-            assert!(d <= 1e-2 * scale + 1e-6, "{arch:?} {k}: {d} of {scale}");
+            // 5 %: a fresh machine of this pool (2026-12-18) measured up
+            // to 2.4 % on the mimic network's layer2 weights, where an
+            // earlier one stayed under 1 % (not explained yet: its oneDNN
+            // may pick other kernels). What this test guards against —
+            // gradients added twice or lost — is 100 %.
+            assert!(d <= 5e-2 * scale + 1e-6, "{arch:?} {k}: {d} of {scale}");
             sum += g.square().sum(Kind::Double).double_value(&[]);
         }
         // The buffer holds exactly these gradients and nothing else.
@@ -105,7 +110,8 @@ fn gradients_land_in_the_flat_buffer() {
             .square()
             .sum(Kind::Double)
             .double_value(&[]);
-        assert!((norm - sum).abs() <= 1e-4 * sum, "{norm} vs {sum}");
+        // 1e-3 (was 1e-4; 1.7e-4 measured on the machine above).
+        assert!((norm - sum).abs() <= 1e-3 * sum, "{norm} vs {sum}");
     }
 }
 

@@ -86,6 +86,9 @@ pub enum RecordError {
     /// A damaged line (not the last, which a kill may have cut).
     #[error("{0}:{1}: not an episode record: {2}")]
     Parse(PathBuf, usize, String),
+    /// Another run is writing the same results file.
+    #[error(transparent)]
+    Lock(#[from] sim::lock::LockError),
 }
 
 /// Reads a results file; a cut last line (a kill mid-write) is dropped.
@@ -128,6 +131,8 @@ pub struct Results {
     done: BTreeSet<EpisodeKey>,
     /// The records already there.
     pub records: Vec<EpisodeRecord>,
+    /// Held while open: one writer per results file.
+    _lock: sim::lock::OutputLock,
 }
 
 impl Results {
@@ -137,6 +142,7 @@ impl Results {
         if let Some(dir) = path.parent() {
             std::fs::create_dir_all(dir).map_err(|e| RecordError::Io(dir.to_path_buf(), e))?;
         }
+        let lock = sim::lock::OutputLock::file(path, "bench")?;
         let text = read_text(path)?;
         let records = parse(path, &text)?;
         let mut clean = Vec::new();
@@ -156,6 +162,7 @@ impl Results {
             file: Mutex::new(file),
             done: records.iter().map(|r| r.spec.key.clone()).collect(),
             records,
+            _lock: lock,
         })
     }
 

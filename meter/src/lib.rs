@@ -175,6 +175,12 @@ impl Lines {
             now.duration_since(self.base.0),
             &self.msg,
         );
+        // Resident memory in every log line: a long run's log shows
+        // whether it stays flat.
+        let line = match rss_bytes() {
+            Some(b) => format!("{line} · rss {} MB", b >> 20),
+            None => line,
+        };
         // A log that cannot be written to must not stop the work.
         let _ = writeln!(self.sink, "{line}");
         let _ = self.sink.flush();
@@ -211,6 +217,21 @@ pub fn line(
         s += msg;
     }
     s
+}
+
+/// This process's resident memory (Linux: `VmRSS` of
+/// `/proc/self/status`; `None` elsewhere).
+pub fn rss_bytes() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let kb = status
+        .lines()
+        .find_map(|l| l.strip_prefix("VmRSS:"))?
+        .trim()
+        .strip_suffix("kB")?
+        .trim()
+        .parse::<u64>()
+        .ok()?;
+    Some(kb << 10)
 }
 
 /// `1h05m`, `4m07s`, `12s`.
@@ -273,6 +294,14 @@ mod tests {
     }
 
     #[test]
+    fn resident_memory_is_read_on_linux() {
+        if cfg!(target_os = "linux") {
+            let b = rss_bytes().unwrap();
+            assert!(b > 1 << 20 && b < 1 << 40, "{b}");
+        }
+    }
+
+    #[test]
     fn durations_read_as_hours_minutes_seconds() {
         assert_eq!(duration(12.4), "12s");
         assert_eq!(duration(247.0), "4m07s");
@@ -305,7 +334,13 @@ mod tests {
             lines[3].starts_with("bench: 3/3 episodes (100.0 %)"),
             "{text}"
         );
-        assert!(lines[3].ends_with("· success 1/1"), "{text}");
+        assert!(lines[3].contains("· success 1/1"), "{text}");
+        if cfg!(target_os = "linux") {
+            assert!(
+                lines[3].contains(" · rss ") && lines[3].ends_with(" MB"),
+                "{text}"
+            );
+        }
         assert!(!text.contains('\u{1b}'), "escape codes in a log: {text:?}");
     }
 

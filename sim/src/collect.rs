@@ -21,7 +21,7 @@ use rand::RngExt;
 use serde::{Deserialize, Serialize};
 
 use crate::Town;
-use crate::dataset::{self, EpisodeMeta, EpisodeWriter, Frame, file::partial_path};
+use crate::dataset::{self, EpisodeMeta, EpisodeWriter, Frame};
 use crate::driver::Driver;
 use crate::episode::Episode;
 use crate::expert::{EpisodeNoise, Expert, eval::MIN_ROUTE_M};
@@ -121,6 +121,9 @@ pub enum CollectError {
     /// The world or route.
     #[error(transparent)]
     Episode(#[from] crate::episode::EpisodeError),
+    /// Another collection is writing to the same directory.
+    #[error(transparent)]
+    Lock(#[from] crate::lock::LockError),
 }
 
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> CollectError + '_ {
@@ -303,7 +306,7 @@ pub fn collect(
     progress: &(dyn Fn(u64, u64) + Sync),
 ) -> Result<CollectReport, CollectError> {
     check_config(cfg)?;
-    std::fs::create_dir_all(dir).map_err(io(dir))?;
+    let _lock = crate::lock::OutputLock::dir(dir, "sim collect")?;
     write_or_match_config(cfg, dir)?;
     let town = Arc::new(Town::load(crate::assets::town_path(&cfg.town))?);
     let weather_dir = crate::assets::data_root().join("weathers");
@@ -355,18 +358,73 @@ pub fn collect(
 /// Settings that cannot give a collection are refused before anything is
 /// written.
 fn check_config(cfg: &CollectConfig) -> Result<(), CollectError> {
-    if cfg.weathers.is_empty()
-        || cfg.vehicles.0 > cfg.vehicles.1
-        || cfg.pedestrians.0 > cfg.pedestrians.1
-        || !(cfg.episode_seconds.0 > 0.0 && cfg.episode_seconds.0 <= cfg.episode_seconds.1)
-        || cfg.hours.is_nan()
-        || cfg.hours <= 0.0
-    {
-        return Err(CollectError::Config(format!(
-            "invalid collection settings: {cfg:?}"
-        )));
+    cfg.check().map_err(|(field, why)| {
+        CollectError::Config(format!("invalid collection settings: {field}: {why}"))
+    })
+}
+
+impl CollectConfig {
+    /// The first setting out of its bounds, with what is wrong. The bounds
+    /// are wide (a thousand vehicles, a day-long episode, a million hours)
+    /// but finite: a number from a damaged file must not become a world
+    /// with 10^19 cars.
+    pub fn check(&self) -> Result<(), (&'static str, String)> {
+        if self.weathers.is_empty() {
+            return Err(("weathers", "needs at least one weather".into()));
+        }
+        if let Some(w) = self.weathers.iter().find(|&&w| !(1..=14).contains(&w)) {
+            return Err((
+                "weathers",
+                format!("CARLA's weather ids are 1..14, found {w}"),
+            ));
+        }
+        let (v, p) = (self.vehicles, self.pedestrians);
+        if v.0 > v.1 || v.1 > 1000 {
+            return Err((
+                "vehicles",
+                format!("must be (lo, hi) with lo <= hi <= 1000, found {v:?}"),
+            ));
+        }
+        if p.0 > p.1 || p.1 > 2000 {
+            return Err((
+                "pedestrians",
+                format!("must be (lo, hi) with lo <= hi <= 2000, found {p:?}"),
+            ));
+        }
+        let (a, b) = self.episode_seconds;
+        if !(a.is_finite() && b.is_finite() && a > 0.0 && a <= b && b <= 86_400.0) {
+            return Err((
+                "episode_seconds",
+                format!("must be (lo, hi) with 0 < lo <= hi <= 86400, found ({a}, {b})"),
+            ));
+        }
+        if !(self.hours.is_finite() && self.hours > 0.0 && self.hours <= 1e6) {
+            return Err((
+                "hours",
+                format!("must be in (0, 1000000], found {}", self.hours),
+            ));
+        }
+        Ok(())
     }
-    Ok(())
+
+    /// Parses and checks the text of a `collection.ron`; `file` names it
+    /// in errors, with the line of the offending setting.
+    pub fn from_ron(src: &str, file: &Path) -> Result<Self, CollectError> {
+        let cfg: CollectConfig = ron::from_str(src).map_err(|e| {
+            CollectError::Config(format!(
+                "{}:{}: {}",
+                file.display(),
+                e.span.start.line,
+                e.code
+            ))
+        })?;
+        cfg.check().map_err(|(field, why)| {
+            let line =
+                crate::data_error::line_of(src, field).map_or(String::new(), |l| format!(":{l}"));
+            CollectError::Config(format!("{}{line}: {field}: {why}", file.display()))
+        })?;
+        Ok(cfg)
+    }
 }
 
 /// Writes `collection.ron` for a new collection; for one that exists,
@@ -377,14 +435,7 @@ fn write_or_match_config(cfg: &CollectConfig, dir: &Path) -> Result<(), CollectE
     let text = ron::ser::to_string_pretty(cfg, pretty).expect("config serialises");
     match std::fs::read_to_string(&cfg_path) {
         Ok(old) => {
-            let old: CollectConfig = ron::from_str(&old).map_err(|e| {
-                CollectError::Config(format!(
-                    "{}:{}: {}",
-                    cfg_path.display(),
-                    e.span.start.line,
-                    e.code
-                ))
-            })?;
+            let old = CollectConfig::from_ron(&old, &cfg_path)?;
             if &old != cfg {
                 return Err(CollectError::Mismatch {
                     path: cfg_path,
@@ -576,9 +627,7 @@ fn run_episode(
     expert.reset(ep.info());
     let mut w = EpisodeWriter::create(&path, meta.clone())?;
     let discard = |w: EpisodeWriter, why: &str, i: u64| -> Result<Outcome, CollectError> {
-        drop(w);
-        let partial = partial_path(&path);
-        std::fs::remove_file(&partial).map_err(io(&partial))?;
+        drop(w); // deletes the partial file
         let p = discarded_path(dir, plan.index);
         write_atomic(&p, format!("{why} at frame {i}\n").as_bytes()).map_err(io(&p))?;
         Ok(Outcome::Discarded(why.to_string()))
@@ -592,9 +641,7 @@ fn run_episode(
     };
     for i in 0..plan.frames {
         if i % 100 == 0 && abandon() {
-            drop(w);
-            let partial = partial_path(&path);
-            std::fs::remove_file(&partial).map_err(io(&partial))?;
+            drop(w); // deletes the partial file
             return Ok(Outcome::Abandoned);
         }
         let cam = renderer.render(scene, ep.world(), weather)?;

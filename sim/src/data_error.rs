@@ -40,6 +40,15 @@ impl DataError {
     }
 }
 
+/// The 1-based line of a hand-written RON file where `field:` is set
+/// (its first occurrence), so a range error can point at it.
+pub fn line_of(src: &str, field: &str) -> Option<usize> {
+    let key = format!("{field}:");
+    src.lines()
+        .position(|l| l.trim_start().starts_with(&key))
+        .map(|i| i + 1)
+}
+
 impl fmt::Display for DataError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(f, "{}", self.file.display())?;

@@ -26,7 +26,7 @@
 //! - [`expert`]: the rule-based expert and its noise, and its evaluation
 //!   over random routes.
 //! - [`dataset`] (the training set on disk) and [`collect`] (the
-//!   collector that writes it).
+//!   collector that writes it); [`lock`]: one writer per output.
 
 pub mod assets;
 pub mod camera;
@@ -39,6 +39,7 @@ pub mod episode;
 pub mod expert;
 pub mod fsutil;
 pub mod geom;
+pub mod lock;
 pub mod map;
 pub mod render;
 pub mod route;

@@ -69,12 +69,7 @@ pub struct Weather {
     pub visibility_m: f64,
 }
 
-fn line_of(src: &str, field: &str) -> Option<usize> {
-    let key = format!("{field}:");
-    src.lines()
-        .position(|l| l.trim_start().starts_with(&key))
-        .map(|i| i + 1)
-}
+use crate::data_error::line_of;
 
 impl Weather {
     /// Parses and checks a weather file's text; `file` names it in errors.

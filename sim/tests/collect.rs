@@ -222,3 +222,82 @@ fn other_settings_in_the_same_directory_are_refused() {
     assert!(!ok);
     assert!(err.contains("other settings"), "{err}");
 }
+
+/// `sim collect` run through `sh` with a file-size limit of `kb` KiB and
+/// SIGXFSZ ignored, so a write past it fails as on a full disk (EFBIG)
+/// instead of killing the process.
+fn sim_with_file_limit(kb: u64, args: &[&str]) -> (bool, String) {
+    let out = Command::new("sh")
+        .arg("-c")
+        .arg(format!("trap '' XFSZ; ulimit -f {kb}; exec \"$0\" \"$@\""))
+        .arg(env!("CARGO_BIN_EXE_sim"))
+        .args(args)
+        .env("LP_NUM_THREADS", "1")
+        .output()
+        .unwrap();
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn a_collection_that_cannot_write_stops_naming_the_file_and_resumes_to_the_same_dataset() {
+    let tmp = tempfile::tempdir().unwrap();
+    let whole = tmp.path().join("whole");
+    let full = tmp.path().join("full");
+    let (ok, _, err) = sim(&collect_args(whole.to_str().unwrap(), "0.01"));
+    assert!(ok, "{err}");
+    // 256 KiB: the settings file fits, the first episode does not.
+    let (ok, err) = sim_with_file_limit(256, &collect_args(full.to_str().unwrap(), "0.01"));
+    assert!(!ok, "it must fail");
+    assert!(
+        err.contains(full.to_str().unwrap()) && err.contains("File too large"),
+        "{err}"
+    );
+    let left: Vec<String> = std::fs::read_dir(&full)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".sam"))
+        .collect();
+    assert!(left.is_empty(), "no episode may pass for whole: {left:?}");
+    // Space again: the same command finishes the collection, identical.
+    let (ok, _, err) = sim(&collect_args(full.to_str().unwrap(), "0.01"));
+    assert!(ok, "{err}");
+    assert!(
+        frames_and_bytes(&whole) == frames_and_bytes(&full),
+        "datasets differ"
+    );
+}
+
+#[test]
+fn a_second_collection_into_the_same_directory_is_refused_while_the_first_runs() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("d");
+    let args = collect_args(out.to_str().unwrap(), "0.2");
+    let mut first = Command::new(env!("CARGO_BIN_EXE_sim"))
+        .args(&args)
+        .env("LP_NUM_THREADS", "1")
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    // The first holds the lock once it has written its settings.
+    let started = std::time::Instant::now();
+    while !out.join("collection.ron").exists() && started.elapsed().as_secs() < 120 {
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let (ok, _, err) = sim(&args);
+    let still_running = first.try_wait().unwrap().is_none();
+    first.kill().unwrap();
+    first.wait().unwrap();
+    assert!(
+        still_running,
+        "the first collection ended before the test could overlap it"
+    );
+    assert!(!ok, "the second collection must be refused");
+    assert!(
+        err.contains("is in use by another run") && err.contains("sim collect, process"),
+        "{err}"
+    );
+}

@@ -113,3 +113,13 @@ fn truncation_and_garbage_are_named() {
     let e = EpisodeReader::open(&path).err().unwrap().to_string();
     assert!(e.contains("bad magic"), "{e}");
 }
+
+#[test]
+fn a_writer_dropped_unfinished_frees_its_partial_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("episode_00004.sam");
+    let mut w = EpisodeWriter::create(&path, meta()).unwrap();
+    w.push(&frame(0)).unwrap();
+    drop(w);
+    assert!(!partial_path(&path).exists() && !path.exists());
+}

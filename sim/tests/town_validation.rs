@@ -154,3 +154,22 @@ fn missing_file_and_bad_numbers() {
         "{e}"
     );
 }
+
+/// Found by the loader fuzz test (`sim/tests/fuzz.rs`, `towns`): a point
+/// of `1e308` is finite, passed validation, and the spatial index's
+/// projection onto the infinitely long segment panicked in `clamp(0, NaN)`.
+#[test]
+fn a_road_point_of_1e308_is_refused_not_a_panic() {
+    let src = std::fs::read_to_string(sim::assets::town_path("Town01")).unwrap();
+    let at = src.find("centre: [(").unwrap() + "centre: [(".len();
+    let end = at + src[at..].find(',').unwrap();
+    let bad = format!("{}1e308{}", &src[..at], &src[end..]);
+    let e = match Town::from_ron(&bad, "Town01.ron") {
+        Err(e) => e.to_string(),
+        Ok(_) => panic!("accepted a point at 1e308"),
+    };
+    assert!(
+        e.starts_with("Town01.ron") && e.contains("within 100000 m of the origin"),
+        "{e}"
+    );
+}

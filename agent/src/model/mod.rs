@@ -247,9 +247,9 @@ impl Model {
     /// many tensors were copied.
     pub fn load_backbone(&mut self, path: &std::path::Path) -> Result<usize, crate::Error> {
         let named =
-            Tensor::load_multi(path).map_err(|e| crate::CheckpointError::UnreadableWeights {
+            crate::archive::load(path).map_err(|e| crate::CheckpointError::UnreadableWeights {
                 path: path.to_path_buf(),
-                reason: e.to_string(),
+                reason: e,
             })?;
         let prefixes = ["seg.", "rgb_perception.", "rgb_intentions."];
         let mut vars = self.vs.variables();

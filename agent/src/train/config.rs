@@ -151,6 +151,65 @@ impl TrainConfig {
         }
     }
 
+    /// The first setting out of its bounds, with what is wrong. The bounds
+    /// are wide but finite: a damaged `config.ron` must not build a network
+    /// a million channels wide or ask libtorch for a batch of 10^19 frames.
+    pub fn check(&self) -> Result<(), (&'static str, String)> {
+        let w = self.backbone.width;
+        if !(w.is_finite() && w > 0.0 && w <= 4.0) {
+            return Err(("width", format!("must be in (0, 4], found {w}")));
+        }
+        if !(1..=4096).contains(&self.batch) {
+            return Err((
+                "batch",
+                format!("must be in 1..=4096, found {}", self.batch),
+            ));
+        }
+        if !(self.lr.is_finite() && self.lr > 0.0 && self.lr <= 1.0) {
+            return Err(("lr", format!("must be in (0, 1], found {}", self.lr)));
+        }
+        if !(self.lr_decay.is_finite() && self.lr_decay > 0.0 && self.lr_decay <= 1.0) {
+            return Err((
+                "lr_decay",
+                format!("must be in (0, 1], found {}", self.lr_decay),
+            ));
+        }
+        for (field, v) in [
+            ("lr_check_every", self.lr_check_every),
+            ("val_every", self.val_every),
+            ("checkpoint_every", self.checkpoint_every),
+            ("log_every", self.log_every),
+        ] {
+            if v == 0 {
+                return Err((field, "must be at least 1".into()));
+            }
+        }
+        if let Some(h) = self.hours
+            && !(h.is_finite() && h > 0.0 && h <= 1e6)
+        {
+            return Err(("hours", format!("must be in (0, 1000000], found {h}")));
+        }
+        Ok(())
+    }
+
+    /// Parses and checks the text of a run's `config.ron`; `path` names
+    /// it in errors, with the line (and for a syntax error the column).
+    pub fn from_ron(src: &str, path: &std::path::Path) -> Result<Self, crate::Error> {
+        let bad = |line, column, reason| crate::CheckpointError::BadConfig {
+            path: path.to_path_buf(),
+            line,
+            column,
+            reason,
+        };
+        let cfg: Self = ron::from_str(src)
+            .map_err(|e| bad(e.span.start.line, e.span.start.col, e.code.to_string()))?;
+        cfg.check().map_err(|(field, why)| {
+            let line = sim::data_error::line_of(src, field).unwrap_or(1);
+            bad(line, 1, format!("{field}: {why}"))
+        })?;
+        Ok(cfg)
+    }
+
     /// The network's shape.
     pub fn model(&self) -> ModelConfig {
         ModelConfig {

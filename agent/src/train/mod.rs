@@ -71,15 +71,7 @@ impl RunDir {
             path: path.clone(),
             source: e,
         })?;
-        ron::from_str(&text).map_err(|e| {
-            CheckpointError::BadConfig {
-                path,
-                line: e.span.start.line,
-                column: e.span.start.col,
-                reason: e.code.to_string(),
-            }
-            .into()
-        })
+        TrainConfig::from_ron(&text, &path)
     }
 
     /// The trained model at the checkpoint `pick` names (see
@@ -173,10 +165,7 @@ pub fn train(
 ) -> Result<Summary, Error> {
     check_inputs(config, data, mimic, out)?;
     let run = RunDir(out.to_path_buf());
-    std::fs::create_dir_all(out).map_err(|e| Error::Io {
-        path: out.to_path_buf(),
-        source: e,
-    })?;
+    let _lock = sim::lock::OutputLock::dir(out, "agent train")?;
     let (model, mut opt, mut progress, mut losses) = start_or_resume(config, &run, opts.device)?;
     let end = opts
         .stop_after
@@ -274,6 +263,14 @@ fn check_inputs(
     out: &Path,
 ) -> Result<(), Error> {
     let path = out.to_path_buf();
+    config
+        .check()
+        .map_err(|(field, why)| CheckpointError::BadConfig {
+            path: path.join("config.ron"),
+            line: 1,
+            column: 1,
+            reason: format!("{field}: {why}"),
+        })?;
     match (config.net.mimics(), mimic) {
         (true, None) => return Err(DataError::NeedsEmbeddings { path }.into()),
         (false, Some(_)) => return Err(DataError::UnwantedEmbeddings { path }.into()),

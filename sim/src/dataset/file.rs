@@ -8,6 +8,10 @@ use super::format::{
     EpisodeMeta, FOOTER, Frame, FrameError, MAGIC, TRAILER, VERSION, decode, encode_with,
 };
 
+/// The largest image side an episode file may declare (the camera writes
+/// 200 × 88; the paper's CARLA camera was 800 × 600).
+pub const MAX_SIDE: u32 = 4096;
+
 /// What is wrong with an episode file.
 #[derive(Debug, thiserror::Error)]
 pub enum FileError {
@@ -50,8 +54,11 @@ pub(crate) fn io(path: &Path) -> impl FnOnce(std::io::Error) -> FileError + '_ {
 }
 
 /// Writes one episode to `<path>.partial`, renamed to `path` by
-/// [`EpisodeWriter::finish`]; dropped unfinished, it leaves only the
-/// partial file, which a resumed collection deletes.
+/// [`EpisodeWriter::finish`]. Dropped unfinished (a discarded episode, a
+/// write that failed on a full disk) it deletes the partial file, so the
+/// space is free again; killed, it leaves the partial file, which a
+/// resumed collection deletes. Either way no unfinished episode ever takes
+/// an episode's name.
 pub struct EpisodeWriter {
     path: PathBuf,
     partial: PathBuf,
@@ -61,6 +68,15 @@ pub struct EpisodeWriter {
     meta: EpisodeMeta,
     scratch: Vec<u8>,
     zstd: zstd::bulk::Compressor<'static>,
+    finished: bool,
+}
+
+impl Drop for EpisodeWriter {
+    fn drop(&mut self) {
+        if !self.finished {
+            let _ = std::fs::remove_file(&self.partial);
+        }
+    }
 }
 
 impl EpisodeWriter {
@@ -77,6 +93,7 @@ impl EpisodeWriter {
             meta,
             scratch: Vec::new(),
             zstd: zstd::bulk::Compressor::new(super::format::ZSTD_LEVEL).map_err(io(path))?,
+            finished: false,
         };
         let mut head = Vec::with_capacity(12);
         head.extend_from_slice(MAGIC);
@@ -137,7 +154,8 @@ impl EpisodeWriter {
         self.out.flush().map_err(io(&self.partial))?;
         self.out.get_ref().sync_all().map_err(io(&self.partial))?;
         std::fs::rename(&self.partial, &self.path).map_err(io(&self.path))?;
-        Ok(self.path)
+        self.finished = true;
+        Ok(std::mem::take(&mut self.path))
     }
 }
 
@@ -221,6 +239,14 @@ impl EpisodeReader {
         }
         let meta: EpisodeMeta = serde_json::from_slice(&footer[12..12 + meta_len])
             .map_err(|e| corrupt(format!("metadata: {e}")))?;
+        // Decoding sizes its buffers by the image size: a damaged (or
+        // hostile) header must not ask for gigabytes.
+        if !(1..=MAX_SIDE).contains(&meta.width) || !(1..=MAX_SIDE).contains(&meta.height) {
+            return Err(corrupt(format!(
+                "metadata: image size {}x{} outside 1..={MAX_SIDE} pixels a side",
+                meta.width, meta.height
+            )));
+        }
         let list = 12 + meta_len;
         let n = u32::from_le_bytes(footer[list..list + 4].try_into().unwrap()) as usize;
         if list + 4 + 8 * n != body {

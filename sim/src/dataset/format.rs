@@ -160,7 +160,7 @@ pub fn encode_with(z: &mut zstd::bulk::Compressor<'static>, frame: &Frame, out: 
 
 /// Decodes a payload for images of `width` × `height`.
 pub fn decode(payload: &[u8], width: u32, height: u32) -> Result<Frame, FrameError> {
-    let n = (width * height) as usize;
+    let n = width as usize * height as usize;
     let mut frame = decode_scalars(payload)?;
     let mut at = SCALARS_LEN;
     let mut blob = |what: &'static str, want: usize| -> Result<Vec<u8>, FrameError> {

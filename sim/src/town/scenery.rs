@@ -57,6 +57,93 @@ pub struct Style {
     pub fence_share: f64,
 }
 
+impl Style {
+    /// Reads a style file (`towns/style/*.ron`).
+    pub fn load(path: &std::path::Path) -> Result<Self, crate::DataError> {
+        let src =
+            std::fs::read_to_string(path).map_err(|e| crate::DataError::unreadable(path, &e))?;
+        Self::from_ron(&src, path)
+    }
+
+    /// Parses and checks a style's text; `file` names it in errors. The
+    /// scenery generator loops over these ranges and spacings, so each is
+    /// bounded: an empty palette, a zero frontage or a spacing of a
+    /// micrometre would panic, never end, or plant billions of trees.
+    pub fn from_ron(
+        src: &str,
+        file: impl Into<std::path::PathBuf>,
+    ) -> Result<Self, crate::DataError> {
+        let file = file.into();
+        let st: Style = ron::Options::default()
+            .from_str(src)
+            .map_err(|e| crate::DataError::ron(file.clone(), &e))?;
+        st.check().map_err(|(field, message)| crate::DataError {
+            line: crate::data_error::line_of(src, field),
+            file,
+            field: field.into(),
+            message,
+        })?;
+        Ok(st)
+    }
+
+    /// The first field out of its bounds, with what is wrong.
+    fn check(&self) -> Result<(), (&'static str, String)> {
+        for (field, palette) in [
+            ("facades", &self.facades),
+            ("roofs", &self.roofs),
+            ("foliage", &self.foliage),
+        ] {
+            if palette.is_empty() || palette.len() > 256 {
+                return Err((
+                    field,
+                    format!("needs 1..=256 colours, has {}", palette.len()),
+                ));
+            }
+        }
+        let (lo, hi) = self.storeys;
+        if !(1 <= lo && lo <= hi && hi <= 200) {
+            return Err((
+                "storeys",
+                format!(
+                    "must be (lo, hi) with 1 <= lo <= hi <= 200, found {:?}",
+                    self.storeys
+                ),
+            ));
+        }
+        let ranges = [
+            ("frontage", self.frontage, 1.0, 1000.0),
+            ("depth", self.depth, 1.0, 1000.0),
+            ("setback", self.setback, 0.0, 100.0),
+            ("gap", self.gap, 0.0, 100.0),
+            ("tree_height", self.tree_height, 0.1, 100.0),
+        ];
+        for (field, (a, b), min, max) in ranges {
+            if !(a.is_finite() && b.is_finite() && min <= a && a <= b && b <= max) {
+                return Err((
+                    field,
+                    format!(
+                        "must be (lo, hi) with {min} <= lo <= hi <= {max} metres, found ({a}, {b})"
+                    ),
+                ));
+            }
+        }
+        let scalars = [
+            ("storey_height", self.storey_height, 0.5, 20.0, false),
+            ("tree_spacing", self.tree_spacing, 1.0, 1000.0, true),
+            ("pole_spacing", self.pole_spacing, 1.0, 1000.0, true),
+            ("fence_share", self.fence_share, 0.0, 1.0, false),
+        ];
+        for (field, v, min, max, zero_ok) in scalars {
+            let ok = v.is_finite() && ((min..=max).contains(&v) || (zero_ok && v == 0.0));
+            if !ok {
+                let or0 = if zero_ok { " (or 0 for none)" } else { "" };
+                return Err((field, format!("must be in [{min}, {max}]{or0}, found {v}")));
+            }
+        }
+        Ok(())
+    }
+}
+
 /// A building on its lot: a box with a flat roof.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]

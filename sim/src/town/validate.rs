@@ -10,16 +10,32 @@ use crate::geom::{OrientedBox, wrap_angle};
 /// How far apart two points may be and still count as the same, metres.
 const JOIN: f64 = 0.05;
 
+/// How far from the origin any point may lie, metres. CARLA's towns span
+/// a few hundred metres; a coordinate of 1e308 is finite but makes every
+/// length through it infinite and every projection onto it NaN.
+pub const EXTENT: f64 = 100_000.0;
+
+/// The largest length, width or height a town may give, metres.
+pub const SIZE: f64 = 1_000.0;
+
 fn finite(section: &'static str, id: usize, field: &str, pts: &[DVec2]) -> Result<(), Invalid> {
-    match pts.iter().position(|p| !p.is_finite()) {
+    match pts
+        .iter()
+        .position(|p| !(p.is_finite() && p.abs().max_element() <= EXTENT))
+    {
         Some(i) => Err(Invalid::at(
             section,
             id,
             field,
-            format!("point {i} is not a finite number"),
+            format!("point {i} is not a finite number within {EXTENT} m of the origin"),
         )),
         None => Ok(()),
     }
+}
+
+/// A length in (0, SIZE].
+fn size(v: f64) -> bool {
+    v.is_finite() && v > 0.0 && v <= SIZE
 }
 
 fn ids<T>(section: &'static str, items: &[T], id: impl Fn(&T) -> usize) -> Result<(), Invalid> {
@@ -40,12 +56,12 @@ fn ids<T>(section: &'static str, items: &[T], id: impl Fn(&T) -> usize) -> Resul
 }
 
 fn positive(field: &str, v: f64) -> Result<(), Invalid> {
-    if v.is_finite() && v > 0.0 {
+    if size(v) {
         Ok(())
     } else {
         Err(Invalid::town(
             field,
-            format!("must be a positive number, found {v}"),
+            format!("must be a positive number of at most {SIZE} m, found {v}"),
         ))
     }
 }
@@ -54,7 +70,7 @@ fn positive(field: &str, v: f64) -> Result<(), Invalid> {
 pub fn structure(t: &TownData) -> Result<(), Invalid> {
     positive("lane_width", t.lane_width)?;
     positive("sidewalk_width", t.sidewalk_width)?;
-    if !(t.curb_radius.is_finite() && t.curb_radius >= 0.0) {
+    if !(t.curb_radius.is_finite() && t.curb_radius >= 0.0 && t.curb_radius <= SIZE) {
         return Err(Invalid::town("curb_radius", "must be zero or positive"));
     }
     ids("junctions", &t.junctions, |j| j.id)?;
@@ -66,7 +82,10 @@ pub fn structure(t: &TownData) -> Result<(), Invalid> {
     for j in &t.junctions {
         let at = |f: &str, m: String| Invalid::at("junctions", j.id, f, m);
         finite("junctions", j.id, "centre", &[j.centre])?;
-        if !(j.half_size.is_finite() && j.half_size >= t.lane_width + t.curb_radius) {
+        if !(j.half_size.is_finite()
+            && j.half_size >= t.lane_width + t.curb_radius
+            && j.half_size <= SIZE)
+        {
             return Err(at(
                 "half_size",
                 format!(
@@ -320,10 +339,11 @@ pub fn structure(t: &TownData) -> Result<(), Invalid> {
         }
     }
     for (i, b) in sc.buildings.iter().enumerate() {
-        if !(b.centre.is_finite() && b.size.min_element() > 0.0 && b.height > 0.0) {
+        finite("scenery.buildings", i, "centre", &[b.centre])?;
+        if !(size(b.size.x) && size(b.size.y) && size(b.height) && b.yaw.is_finite()) {
             return Err(Invalid::town(
                 &format!("scenery.buildings[{i}]"),
-                "needs finite centre and positive size and height",
+                format!("needs a finite yaw and size and height in (0, {SIZE}] m"),
             ));
         }
         if b.facade as usize >= style.facades.len() || b.roof as usize >= style.roofs.len() {
@@ -334,10 +354,35 @@ pub fn structure(t: &TownData) -> Result<(), Invalid> {
         }
     }
     for (i, tr) in sc.trees.iter().enumerate() {
+        finite("scenery.trees", i, "pos", &[tr.pos])?;
+        if !(size(tr.height) && size(tr.crown)) {
+            return Err(Invalid::town(
+                &format!("scenery.trees[{i}]"),
+                format!("needs height and crown in (0, {SIZE}] m"),
+            ));
+        }
         if tr.foliage as usize >= style.foliage.len() {
             return Err(Invalid::town(
                 &format!("scenery.trees[{i}].foliage"),
                 "index beyond the style's palette",
+            ));
+        }
+    }
+    for (i, p) in sc.poles.iter().enumerate() {
+        finite("scenery.poles", i, "pos", &[p.pos])?;
+        if !size(p.height) {
+            return Err(Invalid::town(
+                &format!("scenery.poles[{i}].height"),
+                format!("must be in (0, {SIZE}] m, found {}", p.height),
+            ));
+        }
+    }
+    for (i, f) in sc.fences.iter().enumerate() {
+        finite("scenery.fences", i, "ends", &[f.from, f.to])?;
+        if !size(f.height) {
+            return Err(Invalid::town(
+                &format!("scenery.fences[{i}].height"),
+                format!("must be in (0, {SIZE}] m, found {}", f.height),
             ));
         }
     }

@@ -268,7 +268,7 @@ fn run_import_carla(args: ImportCarlaArgs) -> Result<()> {
         shape_suite,
     } = args;
     let graph = PlannerGraph::read(&file)?;
-    let style = read_style(&style)?;
+    let style = Style::load(&style)?;
     let name = name.unwrap_or_else(|| {
         file.file_stem()
             .map(|s| s.to_string_lossy().into_owned())
@@ -303,15 +303,6 @@ fn run_import_carla(args: ImportCarlaArgs) -> Result<()> {
         report.shapes.0
     )?;
     emit(&text)
-}
-
-/// Reads a scenery style file (RON).
-fn read_style(path: &Path) -> Result<Style> {
-    let src =
-        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    ron::Options::default()
-        .from_str(&src)
-        .map_err(|e| anyhow::anyhow!("{}:{}: {}", path.display(), e.span.start.line, e.code))
 }
 
 /// The route shapes a suite asks of town `name`: its `straight` pairs with
