@@ -104,8 +104,8 @@ pub enum Mutation {
     Nest(At, usize),
 }
 
-/// One mutation, any kind.
-pub fn mutation() -> impl Strategy<Value = Mutation> {
+/// One byte-level mutation (what any file, binary or text, may suffer).
+pub fn byte_mutation() -> impl Strategy<Value = Mutation> {
     prop_oneof![
         at().prop_map(Mutation::Truncate),
         (at(), 1u8..=255).prop_map(|(i, m)| Mutation::Flip(i, m)),
@@ -113,12 +113,20 @@ pub fn mutation() -> impl Strategy<Value = Mutation> {
         (at(), 1usize..64).prop_map(|(i, n)| Mutation::DuplicateBytes(i, n)),
         (at(), prop::collection::vec(any::<u8>(), 1..16))
             .prop_map(|(i, b)| Mutation::InsertBytes(i, b)),
-        at().prop_map(Mutation::DeleteLine),
-        at().prop_map(Mutation::DuplicateLine),
-        (at(), at()).prop_map(|(a, b)| Mutation::SwapLines(a, b)),
-        (at(), 0..EXTREME_NUMBERS.len()).prop_map(|(i, k)| Mutation::Number(i, k)),
-        (at(), 0..WRONG_TYPES.len()).prop_map(|(i, k)| Mutation::WrongType(i, k)),
-        (at(), prop_oneof![Just(8usize), Just(300), Just(20_000)])
+    ]
+}
+
+/// One mutation, any kind: byte-level ones as often as the six that read
+/// the text's lines and values.
+pub fn mutation() -> impl Strategy<Value = Mutation> {
+    prop_oneof![
+        5 => byte_mutation(),
+        1 => at().prop_map(Mutation::DeleteLine),
+        1 => at().prop_map(Mutation::DuplicateLine),
+        1 => (at(), at()).prop_map(|(a, b)| Mutation::SwapLines(a, b)),
+        1 => (at(), 0..EXTREME_NUMBERS.len()).prop_map(|(i, k)| Mutation::Number(i, k)),
+        1 => (at(), 0..WRONG_TYPES.len()).prop_map(|(i, k)| Mutation::WrongType(i, k)),
+        1 => (at(), prop_oneof![Just(8usize), Just(300), Just(20_000)])
             .prop_map(|(i, d)| Mutation::Nest(i, d)),
     ]
 }
@@ -128,17 +136,10 @@ pub fn mutations() -> impl Strategy<Value = Vec<Mutation>> {
     prop::collection::vec(mutation(), 1..=4)
 }
 
-/// Mutations meant for binary files (no line or token structure).
+/// One to four mutations meant for binary files (no line or token
+/// structure).
 pub fn byte_mutations() -> impl Strategy<Value = Vec<Mutation>> {
-    let one = prop_oneof![
-        at().prop_map(Mutation::Truncate),
-        (at(), 1u8..=255).prop_map(|(i, m)| Mutation::Flip(i, m)),
-        (at(), 1usize..64).prop_map(|(i, n)| Mutation::DeleteBytes(i, n)),
-        (at(), 1usize..64).prop_map(|(i, n)| Mutation::DuplicateBytes(i, n)),
-        (at(), prop::collection::vec(any::<u8>(), 1..16))
-            .prop_map(|(i, b)| Mutation::InsertBytes(i, b)),
-    ];
-    prop::collection::vec(one, 1..=4)
+    prop::collection::vec(byte_mutation(), 1..=4)
 }
 
 /// Byte spans of the numbers in `b` (a digit, or `-` before one, and what

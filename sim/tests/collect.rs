@@ -7,7 +7,13 @@ use std::process::Command;
 use sim::dataset::{self, EpisodeReader, stats};
 
 fn sim(args: &[&str]) -> (bool, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_sim"))
+    run(env!("CARGO_BIN_EXE_sim"), args)
+}
+
+/// Runs `program` (lavapipe on one thread), returning success, stdout
+/// and stderr.
+fn run(program: &str, args: &[&str]) -> (bool, String, String) {
+    let out = Command::new(program)
         .args(args)
         .env("LP_NUM_THREADS", "1")
         .output()
@@ -223,22 +229,21 @@ fn other_settings_in_the_same_directory_are_refused() {
     assert!(err.contains("other settings"), "{err}");
 }
 
-/// `sim collect` run through `sh` with a file-size limit of `kb` KiB and
-/// SIGXFSZ ignored, so a write past it fails as on a full disk (EFBIG)
-/// instead of killing the process.
+/// `sim ARGS` through `sh` with a file-size limit of `kb` KiB and SIGXFSZ
+/// ignored, so a write past it fails as on a full disk (EFBIG) instead of
+/// killing the process.
 fn sim_with_file_limit(kb: u64, args: &[&str]) -> (bool, String) {
-    let out = Command::new("sh")
-        .arg("-c")
-        .arg(format!("trap '' XFSZ; ulimit -f {kb}; exec \"$0\" \"$@\""))
-        .arg(env!("CARGO_BIN_EXE_sim"))
-        .args(args)
-        .env("LP_NUM_THREADS", "1")
-        .output()
-        .unwrap();
-    (
-        out.status.success(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
+    let mut all = vec![
+        "-c",
+        "trap '' XFSZ; ulimit -f \"$1\"; shift; exec \"$@\"",
+        "sh",
+    ];
+    let kb = kb.to_string();
+    all.push(&kb);
+    all.push(env!("CARGO_BIN_EXE_sim"));
+    all.extend_from_slice(args);
+    let (ok, _, err) = run("sh", &all);
+    (ok, err)
 }
 
 #[test]
