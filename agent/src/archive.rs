@@ -3,8 +3,9 @@
 //! sizes and offsets inside a file: a damaged one can make it allocate what
 //! a length field says or abort the process. So the archive is first walked
 //! in Rust — a whole zip, every member read to its end and its CRC-32
-//! checked — and only a file that passes goes to libtorch. What libtorch
-//! then sees is, bit for bit, what a writer wrote.
+//! checked, no member marked as a directory (a bit no CRC covers, which
+//! makes libtorch read a member as empty) — and only a file that passes
+//! goes to libtorch. What libtorch then reads is what a writer wrote.
 
 use std::io::BufReader;
 use std::path::Path;
