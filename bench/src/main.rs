@@ -1,5 +1,6 @@
 //! `bench`: the paper's closed-loop benchmarks and tables.
 
+use std::collections::BTreeSet;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -8,7 +9,7 @@ use anyhow::{Context, Result, bail};
 use bench::driver_spec::DriverSpec;
 use bench::lockstep;
 use bench::published;
-use bench::record::{self, EpisodeRecord, Results};
+use bench::record::{self, EpisodeKey, EpisodeRecord, EpisodeSpec, Results};
 use bench::runner::{self, Filter};
 use bench::shard::{self, Shard};
 use bench::suite::Suite;
@@ -149,27 +150,105 @@ fn main() -> Result<()> {
     }
 }
 
+/// Runs one suite for one driver and files its tables: each step is a
+/// helper below, in the order their checks and messages must come.
 fn run_suite(name: &str, a: RunArgs, scores: &[Score], tasks: &[&str]) -> Result<()> {
+    let job = prepare(name, &a)?;
+    announce(&job);
+    let (timings, wall) = run_episodes(&a, &job)?;
+    let recs = read_back(&job)?;
+    report_speed(&job, &recs, timings, wall);
+    write_tables(name, &job, &recs, scores, tasks)
+}
+
+/// What a suite run has settled before its first episode, so that running,
+/// reporting and tabling each take one argument instead of ten.
+struct Job {
+    /// The suite the episodes come from.
+    suite: Suite,
+    /// Every episode of the plan (all shards): the tables cover these.
+    wanted: BTreeSet<EpisodeKey>,
+    /// This run's part of the plan.
+    specs: Vec<EpisodeSpec>,
+    /// Whether the network drives in bfloat16.
+    bf16: bool,
+    /// The driver's name in the results (`-bf16` runs are filed apart).
+    driver_name: String,
+    /// Where this driver's results for the suite go.
+    dir: PathBuf,
+    /// This run's results file, knowing what every shard has done.
+    results: Results,
+    /// Episodes of `specs` not recorded yet.
+    todo: usize,
+    /// Cores of this machine: the default for workers and batched threads.
+    cores: usize,
+    /// Episodes run in parallel.
+    workers: usize,
+    /// Lockstep slots (1: one episode per worker).
+    batch: usize,
+}
+
+/// Settles everything a suite run needs before its first episode, failing
+/// on a bad argument before anything runs (the checks in this order).
+fn prepare(name: &str, a: &RunArgs) -> Result<Job> {
+    let suite = load_suite(name, a)?;
+    a.driver.check().map_err(anyhow::Error::msg)?;
+    let (wanted, specs) = plan_episodes(&suite, a)?;
+    let (bf16, driver_name) = driver_name(a)?;
+    let dir = a.results.join(name).join(&driver_name);
+    let results = open_results(&dir, a.shard)?;
+    let todo = specs.iter().filter(|s| !results.has(&s.key)).count();
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let workers = a.workers.unwrap_or(cores);
+    let batch = batch_size(a, bf16)?;
+    Ok(Job {
+        suite,
+        wanted,
+        specs,
+        bf16,
+        driver_name,
+        dir,
+        results,
+        todo,
+        cores,
+        workers,
+        batch,
+    })
+}
+
+/// The suite to run: `--suite`'s file when given, else the built-in one.
+fn load_suite(name: &str, a: &RunArgs) -> Result<Suite> {
     let suite = match &a.suite {
         Some(p) => Suite::load(p)?,
         None => Suite::named(name)?,
     };
-    a.driver.check().map_err(anyhow::Error::msg)?;
+    Ok(suite)
+}
+
+/// The filtered plan's keys (for the tables) and this shard's part of it
+/// (to run); an empty plan is a mistyped filter, not a finished run.
+fn plan_episodes(suite: &Suite, a: &RunArgs) -> Result<(BTreeSet<EpisodeKey>, Vec<EpisodeSpec>)> {
     let filter = Filter {
         conditions: a.conditions.clone(),
         tasks: a.traffic.clone(),
         routes: a.routes.clone(),
     };
-    let plan = runner::plan(&suite, &filter, a.reps, a.seed);
+    let plan = runner::plan(suite, &filter, a.reps, a.seed);
     if plan.is_empty() {
         bail!("no episode matches --conditions/--traffic/--routes");
     }
     // Every episode of the plan, for the tables; this run's part of it.
-    let wanted: std::collections::BTreeSet<_> = plan.iter().map(|s| s.key.clone()).collect();
+    let wanted: BTreeSet<_> = plan.iter().map(|s| s.key.clone()).collect();
     let specs = match a.shard {
         Some(s) => s.of(plan),
         None => plan,
     };
+    Ok((wanted, specs))
+}
+
+/// Whether the run is in bf16, and the name its results are filed under:
+/// bf16 results must not mix with fp32 ones, and only networks have bf16.
+fn driver_name(a: &RunArgs) -> Result<(bool, String)> {
     let bf16 = a.precision == DrivePrecision::Bf16;
     if bf16 && !a.driver.is_network() {
         bail!("--precision bf16 is for network drivers");
@@ -179,20 +258,26 @@ fn run_suite(name: &str, a: RunArgs, scores: &[Score], tasks: &[&str]) -> Result
     } else {
         a.driver.name()
     };
-    let dir = a.results.join(name).join(&driver_name);
-    let file = a
-        .shard
-        .map_or_else(|| "episodes.jsonl".to_string(), |s| s.file_name());
+    Ok((bf16, driver_name))
+}
+
+/// This run's results file (its shard's own), with what the other files
+/// in `dir` hold marked done, so that no episode is run twice.
+fn open_results(dir: &Path, part: Option<Shard>) -> Result<Results> {
+    let file = part.map_or_else(|| "episodes.jsonl".to_string(), |s| s.file_name());
     let mut results = Results::open(&dir.join(&file))?;
     // Episodes another shard (or an unsharded run) recorded are done too.
-    for other in shard::result_files(&dir) {
+    for other in shard::result_files(dir) {
         if other != results.path() {
             results.mark_done(record::read(&other)?.into_iter().map(|r| r.spec.key));
         }
     }
-    let todo = specs.iter().filter(|s| !results.has(&s.key)).count();
-    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let workers = a.workers.unwrap_or(cores);
+    Ok(results)
+}
+
+/// Lockstep slots: networks batch unless told otherwise, the expert gains
+/// nothing from it; bf16 exists only in batches.
+fn batch_size(a: &RunArgs, bf16: bool) -> Result<usize> {
     let default_batch = if a.driver.is_network() {
         DEFAULT_BATCH
     } else {
@@ -202,25 +287,38 @@ fn run_suite(name: &str, a: RunArgs, scores: &[Score], tasks: &[&str]) -> Result
     if bf16 && batch == 1 {
         bail!("--precision bf16 drives in lockstep batches only (use --batch 2 or more)");
     }
+    Ok(batch)
+}
+
+/// Says on stderr what is about to run, so that a long run shows its
+/// scope (and what it skips) before its first episode.
+fn announce(job: &Job) {
+    let batch = job.batch;
     eprintln!(
         "{}: {} episodes ({} done before, {} to run) with {} on {} workers{} → {}",
-        suite.name,
-        specs.len(),
-        specs.len() - todo,
-        todo,
-        driver_name,
-        workers,
+        job.suite.name,
+        job.specs.len(),
+        job.specs.len() - job.todo,
+        job.todo,
+        job.driver_name,
+        job.workers,
         if batch > 1 {
             format!(", {batch} in lockstep")
         } else {
             String::new()
         },
-        dir.display()
+        job.dir.display()
     );
-    let bar = meter::Meter::new(&suite.name, todo as u64, "episodes");
+}
+
+/// Runs the episodes still to do under a meter that counts successes;
+/// returns the lockstep timings (none for per-episode runs) and the wall
+/// time in seconds.
+fn run_episodes(a: &RunArgs, job: &Job) -> Result<(Option<lockstep::Timings>, f64)> {
+    let bar = meter::Meter::new(&job.suite.name, job.todo as u64, "episodes");
     let tally = std::sync::Mutex::new((0usize, 0usize));
     let t0 = Instant::now();
-    let video_dir = dir.join("videos");
+    let video_dir = job.dir.join("videos");
     let on_done = |r: &EpisodeRecord| {
         let mut t = tally.lock().expect("unpoisoned");
         t.0 += usize::from(r.success);
@@ -229,45 +327,82 @@ fn run_suite(name: &str, a: RunArgs, scores: &[Score], tasks: &[&str]) -> Result
         bar.inc(1);
     };
     let mut timings = None;
-    if batch > 1 {
-        let threads = a.threads.unwrap_or(cores as i32);
-        let mut driver = a
-            .driver
-            .build_batched(batch, threads, bf16)
-            .map_err(anyhow::Error::msg)?;
-        timings = Some(lockstep::run(
-            &specs,
-            &suite,
-            &results,
-            workers,
-            batch,
-            driver.as_mut(),
-            a.videos,
-            &video_dir,
-            &on_done,
-        )?);
+    if job.batch > 1 {
+        timings = Some(run_lockstep(a, job, &video_dir, &on_done)?);
     } else {
-        let spec = a.driver.clone();
-        let threads = a.threads.unwrap_or(1);
-        runner::run(
-            &specs,
-            &suite,
-            &results,
-            workers,
-            &|| spec.build(threads),
-            a.videos,
-            &video_dir,
-            &on_done,
-        )?;
+        run_each(a, job, &video_dir, &on_done)?;
     }
     bar.finish();
     let wall = t0.elapsed().as_secs_f64();
+    Ok((timings, wall))
+}
+
+/// Drives the episodes side by side, one batched network call per frame
+/// on all cores (unless `--threads`): the fast path for networks.
+fn run_lockstep(
+    a: &RunArgs,
+    job: &Job,
+    video_dir: &Path,
+    on_done: &(dyn Fn(&EpisodeRecord) + Sync),
+) -> Result<lockstep::Timings> {
+    let threads = a.threads.unwrap_or(job.cores as i32);
+    let mut driver = a
+        .driver
+        .build_batched(job.batch, threads, job.bf16)
+        .map_err(anyhow::Error::msg)?;
+    Ok(lockstep::run(
+        &job.specs,
+        &job.suite,
+        &job.results,
+        job.workers,
+        job.batch,
+        driver.as_mut(),
+        a.videos,
+        video_dir,
+        on_done,
+    )?)
+}
+
+/// Drives one episode per worker, each with its own batch-1 driver on one
+/// libtorch thread (unless `--threads`): `--batch 1`, and the expert.
+fn run_each(
+    a: &RunArgs,
+    job: &Job,
+    video_dir: &Path,
+    on_done: &(dyn Fn(&EpisodeRecord) + Sync),
+) -> Result<()> {
+    let spec = a.driver.clone();
+    let threads = a.threads.unwrap_or(1);
+    runner::run(
+        &job.specs,
+        &job.suite,
+        &job.results,
+        job.workers,
+        &|| spec.build(threads),
+        a.videos,
+        video_dir,
+        on_done,
+    )?;
+    Ok(())
+}
+
+/// Everything this driver has for the suite, every shard's file included,
+/// kept to the planned episodes: the tables cover the whole plan, not
+/// only what this run drove.
+fn read_back(job: &Job) -> Result<Vec<EpisodeRecord>> {
     // Read back everything this driver has for the suite (every shard's
     // file), keep the planned episodes.
-    let recs: Vec<EpisodeRecord> = shard::read_all(&dir)?
+    let recs: Vec<EpisodeRecord> = shard::read_all(&job.dir)?
         .into_iter()
-        .filter(|r| wanted.contains(&r.spec.key))
+        .filter(|r| job.wanted.contains(&r.spec.key))
         .collect();
+    Ok(recs)
+}
+
+/// Says on stderr how fast the episodes ran (when any did) and where a
+/// lockstep frame's time went, for tuning `--batch` and `--workers`.
+fn report_speed(job: &Job, recs: &[EpisodeRecord], timings: Option<lockstep::Timings>, wall: f64) {
+    let (todo, workers) = (job.todo, job.workers);
     if todo > 0 {
         let sim_s: f64 = recs.iter().map(|r| r.time_s).sum();
         eprintln!(
@@ -289,33 +424,65 @@ fn run_suite(name: &str, a: RunArgs, scores: &[Score], tasks: &[&str]) -> Result
             parts.join(", ")
         );
     }
-    let runs = vec![(driver_name.clone(), recs.clone())];
+}
+
+/// Writes the suite's tables beside its results (CSV and JSON per score,
+/// all of them in one markdown file) and prints the markdown.
+fn write_tables(
+    name: &str,
+    job: &Job,
+    recs: &[EpisodeRecord],
+    scores: &[Score],
+    tasks: &[&str],
+) -> Result<()> {
+    let runs = vec![(job.driver_name.clone(), recs.to_vec())];
+    let mut md = score_tables(job, &runs, scores, tasks)?;
+    if scores.contains(&Score::TrafficLight) {
+        md += &green_shares(&job.suite, recs, tasks);
+    }
+    md += &infractions(recs);
+    write(&job.dir.join(format!("{name}.md")), md.as_bytes())?;
+    println!("{md}");
+    Ok(())
+}
+
+/// One table per score, as markdown, each also written as CSV and JSON
+/// for scripts.
+fn score_tables(
+    job: &Job,
+    runs: &[(String, Vec<EpisodeRecord>)],
+    scores: &[Score],
+    tasks: &[&str],
+) -> Result<String> {
     let mut md = String::new();
     for &score in scores {
-        let t = table::table(&suite, score, tasks, &runs);
+        let t = table::table(&job.suite, score, tasks, runs);
         md += &t.markdown(&[]);
         md += "\n";
         let stem = format!("{score:?}").to_lowercase();
-        write(&dir.join(format!("{stem}.csv")), t.csv().as_bytes())?;
+        write(&job.dir.join(format!("{stem}.csv")), t.csv().as_bytes())?;
         write(
-            &dir.join(format!("{stem}.json")),
+            &job.dir.join(format!("{stem}.json")),
             &serde_json::to_vec_pretty(&t)?,
         )?;
     }
-    if scores.contains(&Score::TrafficLight) {
-        md += "**Light crossings on green (CILRS's traffic-light success, %)**\n\n| condition | green share |\n|---|---:|\n";
-        for (c, v) in table::green_share(&suite, &recs, tasks) {
-            md += &format!(
-                "| {c} | {} |\n",
-                v.map_or("no crossing".into(), |v| format!("{v:.1}"))
-            );
-        }
-        md += "\n";
+    Ok(md)
+}
+
+/// The share of light crossings made on green, per condition: CILRS's
+/// traffic-light success, which the paper's table compares against.
+fn green_shares(suite: &Suite, recs: &[EpisodeRecord], tasks: &[&str]) -> String {
+    let mut md = String::from(
+        "**Light crossings on green (CILRS's traffic-light success, %)**\n\n| condition | green share |\n|---|---:|\n",
+    );
+    for (c, v) in table::green_share(suite, recs, tasks) {
+        md += &format!(
+            "| {c} | {} |\n",
+            v.map_or("no crossing".into(), |v| format!("{v:.1}"))
+        );
     }
-    md += &infractions(&recs);
-    write(&dir.join(format!("{name}.md")), md.as_bytes())?;
-    println!("{md}");
-    Ok(())
+    md += "\n";
+    md
 }
 
 fn infractions(recs: &[EpisodeRecord]) -> String {

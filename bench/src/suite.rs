@@ -1,13 +1,15 @@
 //! A benchmark suite as data: `suites/<name>.ron` holds the pose lists
-//! (which `sim routes` also reads) and a `benchmark` section with the
+//! (the schema's shared part, `sim::suite`, which `sim routes` also reads)
+//! and a `benchmark` section with the
 //! conditions (town + weathers), the tasks (pose list + traffic), the
 //! timeout rule and whether collisions end an episode. A user adds a suite
 //! by adding a file.
 
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use serde::{Deserialize, Serialize};
+pub use sim::suite::SuiteError;
 
 /// A town and the weathers it is driven under.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -72,44 +74,22 @@ pub struct Benchmark {
 pub struct Suite {
     /// Name.
     pub name: String,
-    /// Town → pose list name → (start, goal) spawn points.
-    pub poses: BTreeMap<String, BTreeMap<String, Vec<(usize, usize)>>>,
+    /// Town → pose list name → (start, goal) spawn points (`sim::suite`'s
+    /// schema, which this one extends).
+    pub poses: sim::suite::Poses,
     /// The benchmark's definition.
     pub benchmark: Benchmark,
-}
-
-/// Why a suite cannot be used.
-#[derive(Debug, thiserror::Error)]
-pub enum SuiteError {
-    /// Unreadable.
-    #[error("{0}: cannot read: {1}")]
-    Io(PathBuf, #[source] std::io::Error),
-    /// Bad RON.
-    #[error("{0}:{1}:{2}: {3}")]
-    Parse(PathBuf, usize, usize, String),
-    /// Inconsistent content.
-    #[error("{0}: {1}")]
-    Invalid(PathBuf, String),
 }
 
 impl Suite {
     /// Reads and checks a suite file.
     pub fn load(path: &Path) -> Result<Self, SuiteError> {
-        let src =
-            std::fs::read_to_string(path).map_err(|e| SuiteError::Io(path.to_path_buf(), e))?;
-        Self::parse(&src, path)
+        Self::parse(&sim::suite::read(path)?, path)
     }
 
     /// Parses suite text (`path` names it in errors).
     pub fn parse(src: &str, path: &Path) -> Result<Self, SuiteError> {
-        let s: Suite = ron::from_str(src).map_err(|e| {
-            SuiteError::Parse(
-                path.to_path_buf(),
-                e.span.start.line,
-                e.span.start.col,
-                e.code.to_string(),
-            )
-        })?;
+        let s: Suite = sim::suite::parse(src, path)?;
         let bad = |what: String| Err(SuiteError::Invalid(path.to_path_buf(), what));
         let b = &s.benchmark;
         if b.conditions.is_empty() || b.tasks.is_empty() {

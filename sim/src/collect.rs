@@ -18,6 +18,7 @@ use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use rand::RngExt;
+use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::Town;
@@ -26,7 +27,7 @@ use crate::driver::Driver;
 use crate::episode::Episode;
 use crate::expert::{EpisodeNoise, Expert, eval::MIN_ROUTE_M};
 use crate::fsutil::write_atomic;
-use crate::render::{Renderer, TownScene};
+use crate::render::{CameraImage, Renderer, TownScene};
 use crate::weather::Weather;
 use crate::world::{FRAME_DT, Purpose, Scenario, stream};
 
@@ -582,6 +583,9 @@ fn finish(dir: &Path, s: Shared, report: &mut CollectReport) -> Result<(), Colle
 /// Ego stopped this long: the episode is stuck and thrown away, s.
 pub const STUCK_S: f64 = 60.0;
 
+/// Drives and records episode `plan` into `dir`, throwing it away on an
+/// expert collision or a stuck ego, and stopping early when `abandon`
+/// says the collection no longer needs it.
 #[allow(clippy::too_many_arguments)]
 fn run_episode(
     plan: &EpisodePlan,
@@ -594,44 +598,12 @@ fn run_episode(
     abandon: &dyn Fn() -> bool,
     recorded: &dyn Fn(u64),
 ) -> Result<Outcome, CollectError> {
-    let scenario = Scenario {
-        town: town.clone(),
-        weather: plan.weather,
-        vehicles: plan.vehicles,
-        pedestrians: plan.pedestrians,
-        seed: plan.seed,
-        ego: Some(plan.start),
-    };
-    let mut ep = Episode::new(scenario, plan.goal)?;
-    let mut noise = EpisodeNoise::new(stream(plan.seed, Purpose::Noise));
-    // Later goals come from their own stream (the plan's seed, moved apart),
-    // so how many goals an episode reaches never shifts its other draws.
-    let mut goal_rng = stream(plan.seed ^ 0x60A1, Purpose::Episode);
-    let (lateral_noise, longitudinal_noise) = noise.kinds();
-    let mut meta = EpisodeMeta {
-        index: plan.index,
-        town: town.name().into(),
-        weather: plan.weather,
-        vehicles: plan.vehicles,
-        pedestrians: plan.pedestrians,
-        seed: plan.seed,
-        start: plan.start,
-        goals: vec![plan.goal],
-        lateral_noise,
-        longitudinal_noise,
-        width: renderer_size().0,
-        height: renderer_size().1,
-    };
+    let (mut ep, mut noise, mut goal_rng) = open_episode(plan, town)?;
+    let mut meta = episode_meta(plan, town, &noise);
     let path = dataset::episode_path(dir, plan.index);
     let mut expert = Expert::default();
     expert.reset(ep.info());
     let mut w = EpisodeWriter::create(&path, meta.clone())?;
-    let discard = |w: EpisodeWriter, why: &str, i: u64| -> Result<Outcome, CollectError> {
-        drop(w); // deletes the partial file
-        let p = discarded_path(dir, plan.index);
-        write_atomic(&p, format!("{why} at frame {i}\n").as_bytes()).map_err(io(&p))?;
-        Ok(Outcome::Discarded(why.to_string()))
-    };
     let mut stopped = 0.0;
     let mut t0 = Instant::now();
     let mut lap = |slot: &mut f64| {
@@ -646,27 +618,8 @@ fn run_episode(
         }
         let cam = renderer.render(scene, ep.world(), weather)?;
         lap(&mut timing.render);
-        let command = ep.command();
-        let (expert_control, intentions, speed) = {
-            let obs = ep.observe(Some(&cam));
-            (expert.act(&obs, command), obs.intentions, obs.speed)
-        };
-        let applied = noise.apply(expert_control, ep.world().time(), speed * 3.6);
-        let e = ep.world().measurements().ego.expect("episodes have an ego");
-        let frame = Frame {
-            frame: i as u32,
-            time: ep.world().time(),
-            speed,
-            expert: expert_control,
-            applied,
-            command,
-            intentions,
-            pos: [e.pos.x, e.pos.y],
-            yaw: e.yaw,
-            accel: e.accel,
-            rgb: cam.rgb,
-            seg: cam.seg,
-        };
+        let frame = observe_frame(i, &ep, &mut expert, &mut noise, cam);
+        let (applied, speed) = (frame.applied, frame.speed);
         lap(&mut timing.expert);
         w.push(&frame)?;
         lap(&mut timing.write);
@@ -676,29 +629,15 @@ fn run_episode(
             recorded(10);
         }
         if ep.infractions().collided() {
-            return discard(w, "expert collision", i);
+            return discard(dir, plan.index, w, "expert collision", i);
         }
         stopped = if speed < 0.1 { stopped + FRAME_DT } else { 0.0 };
         if stopped > STUCK_S {
-            return discard(w, "stuck for a minute", i);
+            return discard(dir, plan.index, w, "stuck for a minute", i);
         }
         if ep.at_goal() {
             // Drive on to a new goal: episodes are as long as planned.
-            let n = town.spawn_points().len();
-            let here = town.spawn_points()[*meta.goals.last().unwrap()].clone();
-            let goal = loop {
-                let g = goal_rng.random_range(0..n);
-                if g != meta.goals[meta.goals.len() - 1]
-                    && crate::route::plan(
-                        town,
-                        (here.lane, here.s),
-                        (town.spawn_points()[g].lane, town.spawn_points()[g].s),
-                    )
-                    .is_ok_and(|r| r.length() >= MIN_ROUTE_M)
-                {
-                    break g;
-                }
-            };
+            let goal = next_goal(town, &meta.goals, &mut goal_rng);
             ep.replan(goal)?;
             meta.goals.push(goal);
         }
@@ -710,6 +649,117 @@ fn run_episode(
     w.finish()?;
     lap(&mut timing.write);
     Ok(Outcome::Kept(n))
+}
+
+/// The episode's world, its noise and its stream of later goals, each
+/// from the plan's seed alone: that is what makes an episode the same
+/// bytes on every run.
+fn open_episode(
+    plan: &EpisodePlan,
+    town: &Arc<Town>,
+) -> Result<(Episode, EpisodeNoise, ChaCha8Rng), CollectError> {
+    let scenario = Scenario {
+        town: town.clone(),
+        weather: plan.weather,
+        vehicles: plan.vehicles,
+        pedestrians: plan.pedestrians,
+        seed: plan.seed,
+        ego: Some(plan.start),
+    };
+    let ep = Episode::new(scenario, plan.goal)?;
+    let noise = EpisodeNoise::new(stream(plan.seed, Purpose::Noise));
+    // Later goals come from their own stream (the plan's seed, moved apart),
+    // so how many goals an episode reaches never shifts its other draws.
+    let goal_rng = stream(plan.seed ^ 0x60A1, Purpose::Episode);
+    Ok((ep, noise, goal_rng))
+}
+
+/// The episode file's header: the plan, the noise it drew and (so far)
+/// its first goal; the goals reached later are added as it drives.
+fn episode_meta(plan: &EpisodePlan, town: &Town, noise: &EpisodeNoise) -> EpisodeMeta {
+    let (lateral_noise, longitudinal_noise) = noise.kinds();
+    EpisodeMeta {
+        index: plan.index,
+        town: town.name().into(),
+        weather: plan.weather,
+        vehicles: plan.vehicles,
+        pedestrians: plan.pedestrians,
+        seed: plan.seed,
+        start: plan.start,
+        goals: vec![plan.goal],
+        lateral_noise,
+        longitudinal_noise,
+        width: renderer_size().0,
+        height: renderer_size().1,
+    }
+}
+
+/// Frame `i` as recorded: what the expert would do, what the noise made
+/// of it (the control actually applied), and where the ego is, with the
+/// camera's pictures.
+fn observe_frame(
+    i: u64,
+    ep: &Episode,
+    expert: &mut Expert,
+    noise: &mut EpisodeNoise,
+    cam: CameraImage,
+) -> Frame {
+    let command = ep.command();
+    let (expert_control, intentions, speed) = {
+        let obs = ep.observe(Some(&cam));
+        (expert.act(&obs, command), obs.intentions, obs.speed)
+    };
+    let applied = noise.apply(expert_control, ep.world().time(), speed * 3.6);
+    let e = ep.world().measurements().ego.expect("episodes have an ego");
+    Frame {
+        frame: i as u32,
+        time: ep.world().time(),
+        speed,
+        expert: expert_control,
+        applied,
+        command,
+        intentions,
+        pos: [e.pos.x, e.pos.y],
+        yaw: e.yaw,
+        accel: e.accel,
+        rgb: cam.rgb,
+        seg: cam.seg,
+    }
+}
+
+/// Throws episode `index` away at frame `i`: its partial file goes, and a
+/// marker saying why stays, so that a resumed collection skips the number.
+fn discard(
+    dir: &Path,
+    index: u64,
+    w: EpisodeWriter,
+    why: &str,
+    i: u64,
+) -> Result<Outcome, CollectError> {
+    drop(w); // deletes the partial file
+    let p = discarded_path(dir, index);
+    write_atomic(&p, format!("{why} at frame {i}\n").as_bytes()).map_err(io(&p))?;
+    Ok(Outcome::Discarded(why.to_string()))
+}
+
+/// A new goal after `goals` (the last one reached): drawn from `goal_rng`
+/// until one differs from the last and has a long enough route to it.
+fn next_goal(town: &Town, goals: &[usize], goal_rng: &mut ChaCha8Rng) -> usize {
+    let n = town.spawn_points().len();
+    let here = town.spawn_points()[*goals.last().unwrap()].clone();
+    loop {
+        let g = goal_rng.random_range(0..n);
+        if g != goals[goals.len() - 1]
+            && crate::route::plan(
+                town,
+                (here.lane, here.s),
+                (town.spawn_points()[g].lane, town.spawn_points()[g].s),
+            )
+            .is_ok_and(|r| r.length() >= MIN_ROUTE_M)
+        {
+            break g;
+        }
+    }
 }
 
 fn renderer_size() -> (u32, u32) {

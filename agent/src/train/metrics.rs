@@ -105,6 +105,10 @@ pub fn append(path: &Path, r: &Record) -> Result<(), Error> {
     f.write_all(&line).map_err(io(path))
 }
 
+/// The plot area's edges in pixels, as (left, right, top, bottom): every
+/// drawing helper places itself by them.
+type Area = (f32, f32, f32, f32);
+
 /// Draws training and validation loss against step, log-scaled.
 pub fn plot(records: &[Record], title: &str) -> image::RgbaImage {
     let (w, h) = (900u32, 480u32);
@@ -113,6 +117,66 @@ pub fn plot(records: &[Record], title: &str) -> image::RgbaImage {
     let (l, r, t, b) = (70.0f32, 880.0f32, 40.0f32, 440.0f32);
     let black = Color::from_rgba8(30, 30, 30, 255);
     text::draw(&mut pm, title, l, 10.0, 2.0, black, false);
+    let [train, control, mimic, val] = loss_series(records);
+    let all: Vec<&(f64, f64)> = train.iter().chain(&val).chain(&mimic).collect();
+    let mut paint = Paint::default();
+    draw_frame(&mut pm, &mut paint, black, (l, r, t, b));
+    if all.is_empty() {
+        text::draw(
+            &mut pm,
+            "no records yet",
+            l + 20.0,
+            t + 20.0,
+            2.0,
+            black,
+            false,
+        );
+        return image::RgbaImage::from_raw(w, h, pm.take()).expect("sizes match");
+    }
+    let (x_max, lo, hi) = scale(&all);
+    let px = |s: f64| l + (s / x_max) as f32 * (r - l);
+    let py = |v: f64| b - ((v.log10() - lo) / (hi - lo)) as f32 * (b - t);
+    draw_labels(&mut pm, black, (l, r, t, b), x_max, (lo, hi), &py);
+    let curves = [
+        (
+            train.as_slice(),
+            Color::from_rgba8(60, 100, 180, 255),
+            "train",
+        ),
+        (
+            control.as_slice(),
+            Color::from_rgba8(150, 170, 210, 255),
+            "control",
+        ),
+        (
+            mimic.as_slice(),
+            Color::from_rgba8(60, 150, 80, 255),
+            "mimic",
+        ),
+        (
+            val.as_slice(),
+            Color::from_rgba8(220, 120, 40, 255),
+            "validation",
+        ),
+    ];
+    draw_curves(&mut pm, &mut paint, curves, (l, r, t, b), &px, &py);
+    image::RgbaImage::from_raw(w, h, pm.take()).expect("sizes match")
+}
+
+/// Draws the plot of `records` and writes it to `path` as a PNG, through
+/// the temporary file and rename of [`sim::fsutil::write_png`]: a run
+/// killed mid-write must not leave a half-written picture.
+pub fn save_plot(path: &Path, records: &[Record], title: &str) -> Result<(), Error> {
+    sim::fsutil::write_png(path, &plot(records, title)).map_err(|e| Error::Plot {
+        path: path.to_path_buf(),
+        reason: e.to_string(),
+    })
+}
+
+/// The total, control and mimic training losses and the validation loss,
+/// in that order, as (step, value) points: only positive values, as the
+/// y axis is logarithmic.
+fn loss_series(records: &[Record]) -> [Vec<(f64, f64)>; 4] {
     let series = |f: &dyn Fn(&Record) -> Option<f64>| -> Vec<(f64, f64)> {
         records
             .iter()
@@ -135,10 +199,15 @@ pub fn plot(records: &[Record], title: &str) -> image::RgbaImage {
         Record::Val { loss, .. } => Some(*loss),
         _ => None,
     });
-    let all: Vec<&(f64, f64)> = train.iter().chain(&val).chain(&mimic).collect();
+    [train, control, mimic, val]
+}
+
+/// Outlines the plot area in `black`, leaving `paint` black: drawn before
+/// anything else, even for a plot without records.
+fn draw_frame(pm: &mut Pixmap, paint: &mut Paint, black: Color, area: Area) {
+    let (l, r, t, b) = area;
     let mut frame = PathBuilder::new();
     frame.push_rect(Rect::from_ltrb(l, t, r, b).expect("valid"));
-    let mut paint = Paint::default();
     paint.set_color(black);
     let thin = Stroke {
         width: 1.0,
@@ -146,23 +215,16 @@ pub fn plot(records: &[Record], title: &str) -> image::RgbaImage {
     };
     pm.stroke_path(
         &frame.finish().expect("rect"),
-        &paint,
+        paint,
         &thin,
         Transform::identity(),
         None,
     );
-    if all.is_empty() {
-        text::draw(
-            &mut pm,
-            "no records yet",
-            l + 20.0,
-            t + 20.0,
-            2.0,
-            black,
-            false,
-        );
-        return image::RgbaImage::from_raw(w, h, pm.take()).expect("sizes match");
-    }
+}
+
+/// The axes' extent: the last step (at least 1), and the whole decades
+/// that span the values (at least one decade), as (x_max, lo, hi).
+fn scale(all: &[&(f64, f64)]) -> (f64, f64, f64) {
     let x_max = all.iter().map(|p| p.0).fold(1.0, f64::max);
     let lo = all
         .iter()
@@ -175,12 +237,24 @@ pub fn plot(records: &[Record], title: &str) -> image::RgbaImage {
         .fold(f64::NEG_INFINITY, f64::max)
         .ceil()
         .max(lo + 1.0);
-    let px = |s: f64| l + (s / x_max) as f32 * (r - l);
-    let py = |v: f64| b - ((v.log10() - lo) / (hi - lo)) as f32 * (b - t);
+    (x_max, lo, hi)
+}
+
+/// Labels each decade from `lo` to `hi` on the y axis at `py`, and the
+/// last step `x_max` under the x axis's end.
+fn draw_labels(
+    pm: &mut Pixmap,
+    black: Color,
+    area: Area,
+    x_max: f64,
+    (lo, hi): (f64, f64),
+    py: &dyn Fn(f64) -> f32,
+) {
+    let (_, r, _, b) = area;
     let mut e = lo;
     while e <= hi {
         text::draw(
-            &mut pm,
+            pm,
             &format!("1e{e}"),
             8.0,
             py(10f64.powf(e)) - 6.0,
@@ -191,7 +265,7 @@ pub fn plot(records: &[Record], title: &str) -> image::RgbaImage {
         e += 1.0;
     }
     text::draw(
-        &mut pm,
+        pm,
         &format!("step {x_max:.0}"),
         r - 120.0,
         b + 12.0,
@@ -199,12 +273,23 @@ pub fn plot(records: &[Record], title: &str) -> image::RgbaImage {
         black,
         false,
     );
-    let curves = [
-        (&train, Color::from_rgba8(60, 100, 180, 255), "train"),
-        (&control, Color::from_rgba8(150, 170, 210, 255), "control"),
-        (&mimic, Color::from_rgba8(60, 150, 80, 255), "mimic"),
-        (&val, Color::from_rgba8(220, 120, 40, 255), "validation"),
-    ];
+}
+
+/// One curve of the plot: its (step, value) points, colour and name.
+type Curve<'a> = (&'a [(f64, f64)], Color, &'a str);
+
+/// Strokes each non-empty curve at (`px`, `py`) in its colour (a single
+/// point as a short dash, so that it shows), and names it in a key along
+/// the top of the plot area.
+fn draw_curves(
+    pm: &mut Pixmap,
+    paint: &mut Paint,
+    curves: [Curve; 4],
+    area: Area,
+    px: &dyn Fn(f64) -> f32,
+    py: &dyn Fn(f64) -> f32,
+) {
+    let (l, _, t, _) = area;
     let mut key_x = l + 10.0;
     for (pts, color, name) in curves {
         if pts.is_empty() {
@@ -227,10 +312,9 @@ pub fn plot(records: &[Record], title: &str) -> image::RgbaImage {
             ..Default::default()
         };
         if let Some(path) = pb.finish() {
-            pm.stroke_path(&path, &paint, &stroke, Transform::identity(), None);
+            pm.stroke_path(&path, paint, &stroke, Transform::identity(), None);
         }
-        text::draw(&mut pm, name, key_x, t + 8.0, 1.5, color, false);
+        text::draw(pm, name, key_x, t + 8.0, 1.5, color, false);
         key_x += text::width(name, 1.5) + 20.0;
     }
-    image::RgbaImage::from_raw(w, h, pm.take()).expect("sizes match")
 }

@@ -424,12 +424,7 @@ fn save_last(
     checkpoint::save(&run.last(), model, Some(adam), progress, losses)?;
     let records = metrics::read(&run.metrics())?;
     let title = format!("{} — step {}", run.0.display(), progress.step);
-    metrics::plot(&records, &title)
-        .save(run.plot())
-        .map_err(|e| Error::Plot {
-            path: run.plot(),
-            reason: e.to_string(),
-        })
+    metrics::save_plot(&run.plot(), &records, &title)
 }
 
 /// The metrics line of the interval ending at `step`.

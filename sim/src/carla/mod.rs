@@ -6,6 +6,7 @@
 //! points and scenery. The committed `towns/*.ron` are its output.
 
 mod build;
+mod builder;
 mod numbering;
 mod planner_file;
 mod scenery_gen;

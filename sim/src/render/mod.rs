@@ -8,11 +8,12 @@ mod boxes;
 mod cull;
 mod curb;
 mod ground;
+mod pipelines;
 mod scene;
 mod shadow;
+mod uniforms;
 
-use bytemuck::{Pod, Zeroable};
-use glam::{DVec2, DVec3};
+use glam::{DMat4, DVec2, DVec3};
 use wgpu::util::DeviceExt;
 
 pub use boxes::{BoxInstance, class};
@@ -23,7 +24,9 @@ pub use shadow::{LIT, SHADE_CELL_M, SHADE_UNIT_M, ShadeHeights, shade_heights, s
 
 use std::sync::{Arc, Mutex};
 
+use pipelines::Pipelines;
 use scene::SunGround;
+use uniforms::Globals;
 
 use crate::camera::CameraSpec;
 use crate::town::Town;
@@ -133,25 +136,6 @@ impl RenderStats {
     }
 }
 
-#[repr(C)]
-#[derive(Clone, Copy, Pod, Zeroable)]
-struct Globals {
-    view_proj: [[f32; 4]; 4],
-    inv_view_proj: [[f32; 4]; 4],
-    eye: [f32; 4],
-    sun_dir: [f32; 4],
-    sun_color: [f32; 4],
-    zenith: [f32; 4],
-    horizon: [f32; 4],
-    params: [f32; 4],
-    ground: [f32; 4],
-    misc: [f32; 4],
-    ambient: [f32; 4],
-    ground_sun: [f32; 4],
-    shade: [f32; 4],
-    shadow_ratio: [f32; 4],
-}
-
 /// Boxes farther than this from the camera are not drawn, m.
 pub const DRAW_DISTANCE: f64 = 150.0;
 /// What moves casts a shadow only this close to the camera, m.
@@ -166,11 +150,7 @@ pub struct Renderer {
     device: wgpu::Device,
     queue: wgpu::Queue,
     adapter: String,
-    layout: wgpu::BindGroupLayout,
-    sky: wgpu::RenderPipeline,
-    ground: wgpu::RenderPipeline,
-    boxes: wgpu::RenderPipeline,
-    shadows: wgpu::RenderPipeline,
+    pipelines: Pipelines,
     uniforms: wgpu::Buffer,
     cube: wgpu::Buffer,
     cube_indices: wgpu::Buffer,
@@ -196,21 +176,39 @@ fn padded(bytes_per_row: u32) -> u32 {
     bytes_per_row.div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT
 }
 
-/// How a pipeline uses depth and stencil.
-struct DepthUse {
-    write: bool,
-    compare: wgpu::CompareFunction,
-    stencil: wgpu::StencilState,
+/// A `w`×`h` render target of `format`: one of the camera's images, made
+/// once by [`Renderer::new`] (a function so that stays short).
+fn target(
+    device: &wgpu::Device,
+    (w, h): (u32, u32),
+    format: wgpu::TextureFormat,
+    usage: wgpu::TextureUsages,
+) -> wgpu::Texture {
+    device.create_texture(&wgpu::TextureDescriptor {
+        label: None,
+        size: wgpu::Extent3d {
+            width: w,
+            height: h,
+            depth_or_array_layers: 1,
+        },
+        mip_level_count: 1,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D2,
+        format,
+        usage,
+        view_formats: &[],
+    })
 }
 
-impl DepthUse {
-    fn new(write: bool, compare: wgpu::CompareFunction) -> Self {
-        Self {
-            write,
-            compare,
-            stencil: Default::default(),
-        }
-    }
+/// A mappable buffer for a `w`×`h` image of `bytes` per pixel, its rows
+/// padded to wgpu's copy alignment ([`padded`]).
+fn readback_buffer(device: &wgpu::Device, (w, h): (u32, u32), bytes: u32) -> wgpu::Buffer {
+    device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("readback"),
+        size: (padded(bytes * w) * h) as u64,
+        usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+        mapped_at_creation: false,
+    })
 }
 
 impl Renderer {
@@ -242,189 +240,7 @@ impl Renderer {
         .map_err(|e| RenderError::Device(e.to_string()))?;
         let camera = CameraSpec::default();
         let (w, h) = camera.out;
-        let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some("camera"),
-            source: wgpu::ShaderSource::Wgsl(include_str!("shader.wgsl").into()),
-        });
-        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("globals"),
-            entries: &[
-                wgpu::BindGroupLayoutEntry {
-                    binding: 0,
-                    visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
-                    ty: wgpu::BindingType::Buffer {
-                        ty: wgpu::BufferBindingType::Uniform,
-                        has_dynamic_offset: false,
-                        min_binding_size: None,
-                    },
-                    count: None,
-                },
-                wgpu::BindGroupLayoutEntry {
-                    binding: 1,
-                    visibility: wgpu::ShaderStages::FRAGMENT,
-                    ty: wgpu::BindingType::Texture {
-                        sample_type: wgpu::TextureSampleType::Uint,
-                        view_dimension: wgpu::TextureViewDimension::D2,
-                        multisampled: false,
-                    },
-                    count: None,
-                },
-                wgpu::BindGroupLayoutEntry {
-                    binding: 2,
-                    visibility: wgpu::ShaderStages::VERTEX,
-                    ty: wgpu::BindingType::Texture {
-                        sample_type: wgpu::TextureSampleType::Uint,
-                        view_dimension: wgpu::TextureViewDimension::D2,
-                        multisampled: false,
-                    },
-                    count: None,
-                },
-            ],
-        });
-        let pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some("camera"),
-            bind_group_layouts: &[Some(&layout)],
-            immediate_size: 0,
-        });
-        let targets = [
-            Some(wgpu::ColorTargetState {
-                format: COLOR_FORMAT,
-                blend: None,
-                write_mask: wgpu::ColorWrites::ALL,
-            }),
-            Some(wgpu::ColorTargetState {
-                format: SEG_FORMAT,
-                blend: None,
-                write_mask: wgpu::ColorWrites::ALL,
-            }),
-        ];
-        // Shadows multiply the colour already there and leave the classes.
-        let shadow_targets = [
-            Some(wgpu::ColorTargetState {
-                format: COLOR_FORMAT,
-                blend: Some(wgpu::BlendState {
-                    color: wgpu::BlendComponent {
-                        src_factor: wgpu::BlendFactor::Zero,
-                        dst_factor: wgpu::BlendFactor::Src,
-                        operation: wgpu::BlendOperation::Add,
-                    },
-                    alpha: wgpu::BlendComponent {
-                        src_factor: wgpu::BlendFactor::Zero,
-                        dst_factor: wgpu::BlendFactor::One,
-                        operation: wgpu::BlendOperation::Add,
-                    },
-                }),
-                write_mask: wgpu::ColorWrites::ALL,
-            }),
-            Some(wgpu::ColorTargetState {
-                format: SEG_FORMAT,
-                blend: None,
-                write_mask: wgpu::ColorWrites::empty(),
-            }),
-        ];
-        let pipeline = |vs: &str,
-                        fs: &str,
-                        buffers: &[Option<wgpu::VertexBufferLayout>],
-                        cull: Option<wgpu::Face>,
-                        depth: DepthUse,
-                        targets: &[Option<wgpu::ColorTargetState>]| {
-            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-                label: Some(vs),
-                layout: Some(&pl),
-                vertex: wgpu::VertexState {
-                    module: &shader,
-                    entry_point: Some(vs),
-                    compilation_options: Default::default(),
-                    buffers,
-                },
-                primitive: wgpu::PrimitiveState {
-                    cull_mode: cull,
-                    ..Default::default()
-                },
-                depth_stencil: Some(wgpu::DepthStencilState {
-                    format: DEPTH_FORMAT,
-                    depth_write_enabled: Some(depth.write),
-                    depth_compare: Some(depth.compare),
-                    stencil: depth.stencil,
-                    bias: Default::default(),
-                }),
-                multisample: Default::default(),
-                fragment: Some(wgpu::FragmentState {
-                    module: &shader,
-                    entry_point: Some(fs),
-                    compilation_options: Default::default(),
-                    targets,
-                }),
-                multiview_mask: None,
-                cache: None,
-            })
-        };
-        let sky = pipeline(
-            "vs_sky",
-            "fs_sky",
-            &[],
-            None,
-            DepthUse::new(false, wgpu::CompareFunction::LessEqual),
-            &targets,
-        );
-        let ground_attrs = wgpu::vertex_attr_array![0 => Float32x3];
-        let ground = pipeline(
-            "vs_ground",
-            "fs_ground",
-            &[Some(wgpu::VertexBufferLayout {
-                array_stride: 12,
-                step_mode: wgpu::VertexStepMode::Vertex,
-                attributes: &ground_attrs,
-            })],
-            None,
-            DepthUse::new(true, wgpu::CompareFunction::Less),
-            &targets,
-        );
-        let cube_attrs = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3];
-        let inst_attrs = wgpu::vertex_attr_array![2 => Float32x4, 3 => Float32x4, 4 => Float32x4];
-        let box_buffers = [
-            Some(wgpu::VertexBufferLayout {
-                array_stride: 24,
-                step_mode: wgpu::VertexStepMode::Vertex,
-                attributes: &cube_attrs,
-            }),
-            Some(wgpu::VertexBufferLayout {
-                array_stride: std::mem::size_of::<BoxInstance>() as u64,
-                step_mode: wgpu::VertexStepMode::Instance,
-                attributes: &inst_attrs,
-            }),
-        ];
-        let boxes_pipeline = pipeline(
-            "vs_box",
-            "fs_box",
-            &box_buffers,
-            Some(wgpu::Face::Back),
-            DepthUse::new(true, wgpu::CompareFunction::Less),
-            &targets,
-        );
-        let once = wgpu::StencilFaceState {
-            compare: wgpu::CompareFunction::Equal,
-            fail_op: wgpu::StencilOperation::Keep,
-            depth_fail_op: wgpu::StencilOperation::Keep,
-            pass_op: wgpu::StencilOperation::IncrementClamp,
-        };
-        let shadows = pipeline(
-            "vs_shadow",
-            "fs_shadow",
-            &box_buffers,
-            None,
-            DepthUse {
-                write: false,
-                compare: wgpu::CompareFunction::Less,
-                stencil: wgpu::StencilState {
-                    front: once,
-                    back: once,
-                    read_mask: 0xff,
-                    write_mask: 0xff,
-                },
-            },
-            &shadow_targets,
-        );
+        let pipelines = Pipelines::new(&device);
         let uniforms = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("globals"),
             size: std::mem::size_of::<Globals>() as u64,
@@ -448,36 +264,20 @@ impl Renderer {
             usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
-        let target = |format, usage| {
-            device.create_texture(&wgpu::TextureDescriptor {
-                label: None,
-                size: wgpu::Extent3d {
-                    width: w,
-                    height: h,
-                    depth_or_array_layers: 1,
-                },
-                mip_level_count: 1,
-                sample_count: 1,
-                dimension: wgpu::TextureDimension::D2,
-                format,
-                usage,
-                view_formats: &[],
-            })
-        };
         let copy = wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC;
-        let color = target(COLOR_FORMAT, copy);
-        let seg = target(SEG_FORMAT, copy);
-        let depth = target(DEPTH_FORMAT, wgpu::TextureUsages::RENDER_ATTACHMENT)
-            .create_view(&Default::default());
-        let readback_buffer = |bytes: u32| {
-            device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("readback"),
-                size: (padded(bytes * w) * h) as u64,
-                usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
-                mapped_at_creation: false,
-            })
-        };
-        let readback = (readback_buffer(4), readback_buffer(1));
+        let color = target(&device, (w, h), COLOR_FORMAT, copy);
+        let seg = target(&device, (w, h), SEG_FORMAT, copy);
+        let depth = target(
+            &device,
+            (w, h),
+            DEPTH_FORMAT,
+            wgpu::TextureUsages::RENDER_ATTACHMENT,
+        )
+        .create_view(&Default::default());
+        let readback = (
+            readback_buffer(&device, (w, h), 4),
+            readback_buffer(&device, (w, h), 1),
+        );
         Ok(Self {
             _gl_claim: gl_claim,
             adapter: format!("{} ({:?}, {:?})", info.name, info.backend, info.device_type),
@@ -485,11 +285,7 @@ impl Renderer {
             seg_view: seg.create_view(&Default::default()),
             device,
             queue,
-            layout,
-            sky,
-            ground,
-            boxes: boxes_pipeline,
-            shadows,
+            pipelines,
             uniforms,
             cube,
             cube_indices,
@@ -603,7 +399,7 @@ impl Renderer {
         );
         let bind_group = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("town"),
-            layout: &self.layout,
+            layout: &self.pipelines.layout,
             entries: &[
                 wgpu::BindGroupEntry {
                     binding: 0,
@@ -662,85 +458,71 @@ impl Renderer {
         let pose = self.camera.pose(pos, yaw);
         let view_proj_d =
             self.camera.projection_matrix(0.1, 1000.0) * self.camera.view_matrix(&pose);
-        let view_proj = view_proj_d.as_mat4();
         let sun = weather.sun_direction();
-        let c = |rgb: [u8; 3], w: f32| {
-            [
-                rgb[0] as f32 / 255.0,
-                rgb[1] as f32 / 255.0,
-                rgb[2] as f32 / 255.0,
-                w,
-            ]
-        };
-        let sky_light = c(weather.sky_zenith, 1.0);
-        let ambient = weather.ambient as f32;
-        let sun_color = c(weather.sun_color, 1.0);
-        let on_ground = weather.sun_intensity as f32 * 1.1 * (sun[2] as f32).max(0.0);
-        // Sky light (bluish under a clear sky) and the sun's on flat ground.
-        let sky = [0, 1, 2].map(|i| ambient * (0.6 * sky_light[i] + 0.4));
-        let direct = [0, 1, 2].map(|i| sun_color[i] * on_ground);
-        let map = &scene.map;
-        let globals = Globals {
-            view_proj: view_proj.to_cols_array_2d(),
-            inv_view_proj: view_proj.inverse().to_cols_array_2d(),
-            eye: [pose.eye.x as f32, pose.eye.y as f32, pose.eye.z as f32, 1.0],
-            sun_dir: [
-                sun[0] as f32,
-                sun[1] as f32,
-                sun[2] as f32,
-                weather.sun_intensity as f32,
-            ],
-            sun_color,
-            zenith: sky_light,
-            horizon: c(weather.sky_horizon, weather.visibility_m as f32),
-            params: [
-                ambient,
-                weather.wetness as f32,
-                weather.puddles as f32,
-                weather.rain as f32,
-            ],
-            ground: [
-                map.lo.x as f32,
-                map.lo.y as f32,
-                (1.0 / (map.hi.x - map.lo.x)) as f32,
-                (1.0 / (map.hi.y - map.lo.y)) as f32,
-            ],
-            misc: [
-                (m.frame % 1024) as f32,
-                map.width as f32,
-                map.height as f32,
-                weather.cloudiness as f32,
-            ],
-            ambient: [sky[0], sky[1], sky[2], 0.0],
-            ground_sun: [direct[0], direct[1], direct[2], 0.0],
-            shadow_ratio: [
-                sky[0] / (sky[0] + direct[0]).max(1e-3),
-                sky[1] / (sky[1] + direct[1]).max(1e-3),
-                sky[2] / (sky[2] + direct[2]).max(1e-3),
-                1.0,
-            ],
-            shade: [
-                sun_ground.shade.0 as f32,
-                sun_ground.shade.1 as f32,
-                sun_ground.shade.2 as f32,
-                sun_ground.shade.3 as f32,
-            ],
-        };
+        let globals = uniforms::globals(
+            view_proj_d,
+            pose.eye,
+            weather,
+            &scene.map,
+            m.frame,
+            sun_ground.shade,
+        );
         self.queue
             .write_buffer(&self.uniforms, 0, bytemuck::bytes_of(&globals));
 
-        // Boxes in the frustum and the draw distance, nearest first so the
-        // depth test spares the pixels they hide.
         let eye = pose.eye;
+        let drawn = self.visible_boxes(scene, town, m, looks, view_proj_d, eye);
+        // Shadows of what moves, where the sun is up and bright enough to
+        // cast them.
+        if sun[2] > 0.05 && globals.ground_sun.iter().any(|&v| v > 0.02) {
+            self.add_shadow_casters(scene, &sun_ground, m, looks, eye, sun);
+        }
+        let casters = self.scratch.len() - drawn;
+        self.queue
+            .write_buffer(&self.instances, 0, bytemuck::cast_slice(&self.scratch));
+
+        let (w, h) = self.camera.out;
+        let mut enc = self.device.create_command_encoder(&Default::default());
+        self.encode_pass(&mut enc, scene, &sun_ground, drawn, casters);
+        self.encode_copies(&mut enc, w, h);
+        let t1 = std::time::Instant::now();
+        self.execute(enc)?;
+        let t2 = std::time::Instant::now();
+        let (rgb, seg) = self.read_back(w, h)?;
+        let t3 = std::time::Instant::now();
+        self.stats.frames += 1;
+        self.stats.boxes += drawn as u64;
+        self.stats.casters += casters as u64;
+        self.stats.prepare_s += (t1 - t0).as_secs_f64();
+        self.stats.execute_s += (t2 - t1).as_secs_f64();
+        self.stats.readback_s += (t3 - t2).as_secs_f64();
+        Ok(CameraImage {
+            width: w,
+            height: h,
+            rgb,
+            seg,
+        })
+    }
+
+    /// Fills `self.scratch` with the boxes in the frustum of `view_proj_d`
+    /// and within [`DRAW_DISTANCE`] of `eye` (the town's fixed ones, then
+    /// what moves), nearest first so the depth test spares the pixels they
+    /// hide, at most [`MAX_BOXES`]; returns how many (the boxes drawn).
+    /// Apart from [`Renderer::render_frame`] so culling reads on its own.
+    fn visible_boxes(
+        &mut self,
+        scene: &TownScene,
+        town: &Town,
+        m: &Measurements,
+        looks: &Looks,
+        view_proj_d: DMat4,
+        eye: DVec3,
+    ) -> usize {
         let frustum = cull::Frustum::new(view_proj_d, eye, DRAW_DISTANCE);
         let visible = |b: &BoxInstance| frustum.sees_box(b);
         self.scratch.clear();
         self.scratch
             .extend(scene.statics.iter().filter(|b| visible(b)).copied());
-        let sun_at = |p: DVec2| {
-            map.texel_at(p)
-                .map_or(1.0, |i| sun_ground.sunlit[i] as f32 / LIT as f32)
-        };
         self.dynamic.clear();
         let near = |p: DVec2, r: f64| frustum.sees(DVec3::new(p.x, p.y, 1.0), r);
         boxes::dynamic_boxes(town, m, looks, near, &mut self.dynamic);
@@ -749,91 +531,121 @@ impl Renderer {
         let key = |b: &BoxInstance| cull::bounding_sphere(b).0.distance_squared(eye);
         self.scratch.sort_by(|a, b| key(a).total_cmp(&key(b)));
         self.scratch.truncate(MAX_BOXES);
-        let drawn = self.scratch.len();
-        // Shadows of what moves, where the sun is up and bright enough to
-        // cast them.
-        if sun[2] > 0.05 && globals.ground_sun.iter().any(|&v| v > 0.02) {
-            self.dynamic.clear();
-            boxes::shadow_casters(m, &looks.heights, &mut self.dynamic);
-            let sun = DVec3::from(sun);
-            let casts = |b: &BoxInstance| {
-                b.centre().truncate().distance(eye.truncate()) < SHADOW_DISTANCE
-                    && shadow::reaches_sun(b, sun, sun_at)
-            };
-            let room = MAX_BOXES - drawn;
-            self.scratch
-                .extend(self.dynamic.iter().filter(|b| casts(b)).take(room).copied());
-        }
-        let casters = self.scratch.len() - drawn;
-        self.queue
-            .write_buffer(&self.instances, 0, bytemuck::cast_slice(&self.scratch));
+        self.scratch.len()
+    }
 
-        let (w, h) = self.camera.out;
-        let mut enc = self.device.create_command_encoder(&Default::default());
-        {
-            let clear = |v| wgpu::Operations {
-                load: wgpu::LoadOp::Clear(v),
-                store: wgpu::StoreOp::Store,
-            };
-            let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
-                label: Some("camera"),
-                color_attachments: &[
-                    Some(wgpu::RenderPassColorAttachment {
-                        view: &self.color_view,
-                        depth_slice: None,
-                        resolve_target: None,
-                        ops: clear(wgpu::Color::BLACK),
-                    }),
-                    Some(wgpu::RenderPassColorAttachment {
-                        view: &self.seg_view,
-                        depth_slice: None,
-                        resolve_target: None,
-                        ops: clear(wgpu::Color::TRANSPARENT),
-                    }),
-                ],
-                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                    view: &self.depth,
-                    depth_ops: Some(wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(1.0),
-                        store: wgpu::StoreOp::Discard,
-                    }),
-                    stencil_ops: Some(wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(0),
-                        store: wgpu::StoreOp::Discard,
-                    }),
+    /// Appends to `self.scratch`, while it has room, the shadow casters of
+    /// what moves: those within [`SHADOW_DISTANCE`] of `eye` whose shadow
+    /// can fall where the ground sees the sun (`sun`, a unit vector towards
+    /// it, as [`Weather::sun_direction`]). Apart from
+    /// [`Renderer::render_frame`] so the shadow rule reads on its own.
+    fn add_shadow_casters(
+        &mut self,
+        scene: &TownScene,
+        sun_ground: &SunGround,
+        m: &Measurements,
+        looks: &Looks,
+        eye: DVec3,
+        sun: [f64; 3],
+    ) {
+        let map = &scene.map;
+        let sun_at = |p: DVec2| {
+            map.texel_at(p)
+                .map_or(1.0, |i| sun_ground.sunlit[i] as f32 / LIT as f32)
+        };
+        let drawn = self.scratch.len();
+        self.dynamic.clear();
+        boxes::shadow_casters(m, &looks.heights, &mut self.dynamic);
+        let sun = DVec3::from(sun);
+        let casts = |b: &BoxInstance| {
+            b.centre().truncate().distance(eye.truncate()) < SHADOW_DISTANCE
+                && shadow::reaches_sun(b, sun, sun_at)
+        };
+        let room = MAX_BOXES - drawn;
+        self.scratch
+            .extend(self.dynamic.iter().filter(|b| casts(b)).take(room).copied());
+    }
+
+    /// Records the camera's one render pass into `enc`: the first `drawn`
+    /// instances as boxes, then the ground, then the `casters` instances
+    /// after them as shadows, then the sky. Apart from
+    /// [`Renderer::render_frame`] because the pass set-up is long and
+    /// independent of what was culled.
+    fn encode_pass(
+        &self,
+        enc: &mut wgpu::CommandEncoder,
+        scene: &TownScene,
+        sun_ground: &SunGround,
+        drawn: usize,
+        casters: usize,
+    ) {
+        let clear = |v| wgpu::Operations {
+            load: wgpu::LoadOp::Clear(v),
+            store: wgpu::StoreOp::Store,
+        };
+        let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
+            label: Some("camera"),
+            color_attachments: &[
+                Some(wgpu::RenderPassColorAttachment {
+                    view: &self.color_view,
+                    depth_slice: None,
+                    resolve_target: None,
+                    ops: clear(wgpu::Color::BLACK),
                 }),
-                timestamp_writes: None,
-                occlusion_query_set: None,
-                multiview_mask: None,
-            });
-            pass.set_bind_group(0, &sun_ground.bind_group, &[]);
-            // Boxes first (nearest first), then the ground where they left
-            // it visible, then shadows on it, then the sky behind all.
-            let box_bytes = std::mem::size_of::<BoxInstance>() as u64;
-            pass.set_pipeline(&self.boxes);
-            pass.set_vertex_buffer(0, self.cube.slice(..));
-            pass.set_index_buffer(self.cube_indices.slice(..), wgpu::IndexFormat::Uint16);
-            if drawn > 0 {
-                pass.set_vertex_buffer(1, self.instances.slice(..drawn as u64 * box_bytes));
-                pass.draw_indexed(0..CUBE_INDICES, 0, 0..drawn as u32);
-            }
-            pass.set_pipeline(&self.ground);
-            pass.set_vertex_buffer(0, scene.ground_quad.slice(..));
-            pass.draw(0..6, 0..1);
-            if casters > 0 {
-                pass.set_pipeline(&self.shadows);
-                pass.set_stencil_reference(0);
-                pass.set_vertex_buffer(0, self.cube.slice(..));
-                pass.set_vertex_buffer(
-                    1,
-                    self.instances
-                        .slice(drawn as u64 * box_bytes..self.scratch.len() as u64 * box_bytes),
-                );
-                pass.draw_indexed(0..CUBE_INDICES, 0, 0..casters as u32);
-            }
-            pass.set_pipeline(&self.sky);
-            pass.draw(0..3, 0..1);
+                Some(wgpu::RenderPassColorAttachment {
+                    view: &self.seg_view,
+                    depth_slice: None,
+                    resolve_target: None,
+                    ops: clear(wgpu::Color::TRANSPARENT),
+                }),
+            ],
+            depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                view: &self.depth,
+                depth_ops: Some(wgpu::Operations {
+                    load: wgpu::LoadOp::Clear(1.0),
+                    store: wgpu::StoreOp::Discard,
+                }),
+                stencil_ops: Some(wgpu::Operations {
+                    load: wgpu::LoadOp::Clear(0),
+                    store: wgpu::StoreOp::Discard,
+                }),
+            }),
+            timestamp_writes: None,
+            occlusion_query_set: None,
+            multiview_mask: None,
+        });
+        pass.set_bind_group(0, &sun_ground.bind_group, &[]);
+        // Boxes first (nearest first), then the ground where they left
+        // it visible, then shadows on it, then the sky behind all.
+        let box_bytes = std::mem::size_of::<BoxInstance>() as u64;
+        pass.set_pipeline(&self.pipelines.boxes);
+        pass.set_vertex_buffer(0, self.cube.slice(..));
+        pass.set_index_buffer(self.cube_indices.slice(..), wgpu::IndexFormat::Uint16);
+        if drawn > 0 {
+            pass.set_vertex_buffer(1, self.instances.slice(..drawn as u64 * box_bytes));
+            pass.draw_indexed(0..CUBE_INDICES, 0, 0..drawn as u32);
         }
+        pass.set_pipeline(&self.pipelines.ground);
+        pass.set_vertex_buffer(0, scene.ground_quad.slice(..));
+        pass.draw(0..6, 0..1);
+        if casters > 0 {
+            pass.set_pipeline(&self.pipelines.shadows);
+            pass.set_stencil_reference(0);
+            pass.set_vertex_buffer(0, self.cube.slice(..));
+            pass.set_vertex_buffer(
+                1,
+                self.instances
+                    .slice(drawn as u64 * box_bytes..self.scratch.len() as u64 * box_bytes),
+            );
+            pass.draw_indexed(0..CUBE_INDICES, 0, 0..casters as u32);
+        }
+        pass.set_pipeline(&self.pipelines.sky);
+        pass.draw(0..3, 0..1);
+    }
+
+    /// Records into `enc` the copies of the `w`×`h` colour and class
+    /// targets into the readback buffers (rows padded to wgpu's alignment).
+    fn encode_copies(&self, enc: &mut wgpu::CommandEncoder, w: u32, h: u32) {
         for (tex, buf, bytes) in [
             (&self.color, &self.readback.0, 4u32),
             (&self.seg, &self.readback.1, 1u32),
@@ -860,7 +672,12 @@ impl Renderer {
                 },
             );
         }
-        let t1 = std::time::Instant::now();
+    }
+
+    /// Submits `enc` and waits until both readback buffers are mapped: the
+    /// span [`RenderStats::execute_s`] measures, hence apart from
+    /// [`Renderer::read_back`].
+    fn execute(&self, enc: wgpu::CommandEncoder) -> Result<(), RenderError> {
         self.queue.submit([enc.finish()]);
         let (a, b) = (self.readback.0.slice(..), self.readback.1.slice(..));
         a.map_async(wgpu::MapMode::Read, |_| {});
@@ -868,7 +685,14 @@ impl Renderer {
         self.device
             .poll(wgpu::PollType::wait_indefinitely())
             .map_err(|e| RenderError::Readback(e.to_string()))?;
-        let t2 = std::time::Instant::now();
+        Ok(())
+    }
+
+    /// Copies the mapped `w`×`h` images out of the readback buffers (RGBA
+    /// to RGB, padding dropped) and unmaps them: the span
+    /// [`RenderStats::readback_s`] measures. Returns (RGB, classes).
+    fn read_back(&self, w: u32, h: u32) -> Result<(Vec<u8>, Vec<u8>), RenderError> {
+        let (a, b) = (self.readback.0.slice(..), self.readback.1.slice(..));
         let mut rgb = Vec::with_capacity((w * h * 3) as usize);
         let mut seg = Vec::with_capacity((w * h) as usize);
         {
@@ -886,19 +710,7 @@ impl Renderer {
         }
         self.readback.0.unmap();
         self.readback.1.unmap();
-        let t3 = std::time::Instant::now();
-        self.stats.frames += 1;
-        self.stats.boxes += drawn as u64;
-        self.stats.casters += casters as u64;
-        self.stats.prepare_s += (t1 - t0).as_secs_f64();
-        self.stats.execute_s += (t2 - t1).as_secs_f64();
-        self.stats.readback_s += (t3 - t2).as_secs_f64();
-        Ok(CameraImage {
-            width: w,
-            height: h,
-            rgb,
-            seg,
-        })
+        Ok((rgb, seg))
     }
 }
 

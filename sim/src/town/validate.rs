@@ -66,19 +66,48 @@ fn positive(field: &str, v: f64) -> Result<(), Invalid> {
     }
 }
 
-/// References, counts and numbers.
+/// References, counts and numbers. Each step below is one section of the
+/// town file, checked in this fixed order so that the first error reported
+/// is the same as it always was, and so that later steps may index what
+/// earlier steps have vouched for.
 pub fn structure(t: &TownData) -> Result<(), Invalid> {
+    check_widths(t)?;
+    check_ids(t)?;
+    check_junctions(t)?;
+    check_junction_overlaps(t)?;
+    check_roads(t)?;
+    check_lanes(t)?;
+    check_lights(t)?;
+    check_spawn_points(t)?;
+    check_scenery(t)
+}
+
+/// The town-wide widths come first: the junction check measures
+/// `half_size` against `lane_width + curb_radius`.
+fn check_widths(t: &TownData) -> Result<(), Invalid> {
     positive("lane_width", t.lane_width)?;
     positive("sidewalk_width", t.sidewalk_width)?;
     if !(t.curb_radius.is_finite() && t.curb_radius >= 0.0 && t.curb_radius <= SIZE) {
         return Err(Invalid::town("curb_radius", "must be zero or positive"));
     }
+    Ok(())
+}
+
+/// Ids must count 0, 1, 2, ... in every list, so that every later check
+/// (and the simulator) may use an id as an index into its list.
+fn check_ids(t: &TownData) -> Result<(), Invalid> {
     ids("junctions", &t.junctions, |j| j.id)?;
     ids("roads", &t.roads, |r| r.id)?;
     ids("lanes", &t.lanes, |l| l.id)?;
     ids("lights", &t.lights, |l| l.id)?;
     ids("spawn_points", &t.spawn_points, |s| s.id)?;
+    Ok(())
+}
 
+/// Each junction: a finite centre, room for its curbs, at least 3 arms,
+/// and every arm a unit vector naming an existing road that ends here and
+/// pointing a different way from the arms before it.
+fn check_junctions(t: &TownData) -> Result<(), Invalid> {
     for j in &t.junctions {
         let at = |f: &str, m: String| Invalid::at("junctions", j.id, f, m);
         finite("junctions", j.id, "centre", &[j.centre])?;
@@ -129,6 +158,13 @@ pub fn structure(t: &TownData) -> Result<(), Invalid> {
             }
         }
     }
+    Ok(())
+}
+
+/// No two junction squares overlap; the later junction of a pair is the
+/// one blamed. Kept apart from [`check_junctions`] because it runs only
+/// after every junction has passed that check.
+fn check_junction_overlaps(t: &TownData) -> Result<(), Invalid> {
     for (i, a) in t.junctions.iter().enumerate() {
         for b in &t.junctions[i + 1..] {
             let gap = a.half_size + b.half_size;
@@ -143,7 +179,13 @@ pub fn structure(t: &TownData) -> Result<(), Invalid> {
             }
         }
     }
+    Ok(())
+}
 
+/// Each road: at least 2 finite points, both ends at the centre of an
+/// existing junction that lists an arm for it in its direction, and its
+/// forward and backward lanes being this road's lanes.
+fn check_roads(t: &TownData) -> Result<(), Invalid> {
     for r in &t.roads {
         let at = |f: &str, m: String| Invalid::at("roads", r.id, f, m);
         if r.centre.len() < 2 {
@@ -196,7 +238,13 @@ pub fn structure(t: &TownData) -> Result<(), Invalid> {
             }
         }
     }
+    Ok(())
+}
 
+/// Each lane: at least 2 distinct finite points, a kind naming an existing
+/// road or junction, and successors that exist, differ from itself and
+/// start where it ends (no dead ends, no dangling links).
+fn check_lanes(t: &TownData) -> Result<(), Invalid> {
     for l in &t.lanes {
         let at = |f: &str, m: String| Invalid::at("lanes", l.id, f, m);
         if l.points.len() < 2 || l.length() <= 0.0 {
@@ -246,7 +294,13 @@ pub fn structure(t: &TownData) -> Result<(), Invalid> {
             }
         }
     }
+    Ok(())
+}
 
+/// Each traffic light: a finite position, an existing junction, and an
+/// approach that is a road lane ending at that junction with no other
+/// light before it in the list.
+fn check_lights(t: &TownData) -> Result<(), Invalid> {
     for light in &t.lights {
         let at = |f: &str, m: String| Invalid::at("lights", light.id, f, m);
         finite("lights", light.id, "pos", &[light.pos])?;
@@ -285,7 +339,12 @@ pub fn structure(t: &TownData) -> Result<(), Invalid> {
             ));
         }
     }
+    Ok(())
+}
 
+/// Each spawn point: a finite position on an existing lane, at an `s`
+/// within it, within 0.25 m of the lane there and heading along it.
+fn check_spawn_points(t: &TownData) -> Result<(), Invalid> {
     for sp in &t.spawn_points {
         let at = |f: &str, m: String| Invalid::at("spawn_points", sp.id, f, m);
         finite("spawn_points", sp.id, "pos", &[sp.pos])?;
@@ -323,7 +382,13 @@ pub fn structure(t: &TownData) -> Result<(), Invalid> {
             ));
         }
     }
+    Ok(())
+}
 
+/// The scenery: every palette of the style non-empty (the items index
+/// into them), then buildings, trees, poles and fences in that order, each
+/// finite, of sane size and with colour indices inside the palette.
+fn check_scenery(t: &TownData) -> Result<(), Invalid> {
     let sc = &t.scenery;
     let style = &sc.style;
     for (field, list) in [

@@ -240,6 +240,45 @@ impl Traffic {
 
     /// Decides every vehicle's acceleration for the coming frame.
     pub fn plan_frame(&mut self, town: &Town, lights: &Lights, obstacles: &Obstacles<'_>) {
+        self.fill_occupancy(town, obstacles);
+        let mut accels = Vec::with_capacity(self.vehicles.len());
+        for (i, v) in self.vehicles.iter().enumerate() {
+            let half = v.size.0 / 2.0;
+            let mut a = f64::INFINITY;
+            // Free-road term, slowed ahead of and through junction turns.
+            let v0 = turn_speed(town, v);
+            a = a.min(ACCEL * (1.0 - (v.speed / v0.max(0.1)).powi(4)));
+            // Leader along the path.
+            if let Some((gap, speed)) = self.leader(town, i, v) {
+                a += idm(v.speed, gap, speed).min(0.0);
+            }
+            // Stop line at the junction ahead.
+            let lane = town.lane(v.lane);
+            let to_line = lane.length() - v.s - half - 0.5;
+            if matches!(lane.kind, LaneKind::Road { .. }) && to_line < LOOKAHEAD {
+                let next = v.plan[0];
+                let stop = self.must_stop(lights, i, v, next, to_line);
+                if stop && to_line > -0.5 {
+                    a += idm(v.speed, to_line.max(0.05), 0.0).min(0.0);
+                } else if !stop && to_line < v.speed * FRAME + 1.0 {
+                    // Crossing the line this frame: claim the connector now,
+                    // so vehicles planned after us this frame yield.
+                    self.entering[next].push(i);
+                }
+            }
+            // Pedestrians on the road ahead of us.
+            a = yield_to_pedestrians(town, obstacles.crossing, v, a);
+            accels.push(a.max(-9.0));
+        }
+        for (v, a) in self.vehicles.iter_mut().zip(accels) {
+            v.accel = if v.parked { -v.speed / FRAME } else { a };
+        }
+    }
+
+    /// Rebuilds who is on each lane (the ego included) and who is about to
+    /// enter each connector: every vehicle's planning this frame reads
+    /// them, so they must describe the frame's start.
+    fn fill_occupancy(&mut self, town: &Town, obstacles: &Obstacles<'_>) {
         for occ in &mut self.occupancy {
             occ.clear();
         }
@@ -259,143 +298,86 @@ impl Traffic {
                 self.entering[v.plan[0]].push(i);
             }
         }
-        const EGO: usize = usize::MAX;
         if let Some((lane, s, len)) = obstacles.ego {
             self.occupancy[lane].push((s, len / 2.0, EGO));
         }
-        let mut accels = Vec::with_capacity(self.vehicles.len());
-        for (i, v) in self.vehicles.iter().enumerate() {
-            let half = v.size.0 / 2.0;
-            let mut a = f64::INFINITY;
-            // Free-road term, slowed ahead of and through junction turns.
-            let mut v0 = v.cruise;
-            let mut to_end = town.lane(v.lane).length() - v.s;
-            for (k, &lane) in std::iter::once(&v.lane).chain(&v.plan).enumerate() {
-                if let LaneKind::Connector { movement, .. } = town.lane(lane).kind
-                    && movement != Movement::Straight
-                {
-                    let radius = if movement == Movement::Right {
-                        6.0
-                    } else {
-                        10.0
-                    };
-                    let vt = (TURN_LATERAL * radius).sqrt();
-                    let d = if k == 0 {
-                        0.0
-                    } else {
-                        to_end - town.lane(lane).length()
-                    };
-                    v0 = v0.min((vt * vt + 2.0 * 1.5 * d.max(0.0)).sqrt());
-                }
-                if k < v.plan.len() {
-                    to_end += town.lane(v.plan[k]).length();
-                }
-                if to_end > LOOKAHEAD {
-                    break;
-                }
-            }
-            a = a.min(ACCEL * (1.0 - (v.speed / v0.max(0.1)).powi(4)));
-            let idm = |gap: f64, lead_speed: f64| {
-                let dv = v.speed - lead_speed;
-                let want = MIN_GAP
-                    + v.speed * HEADWAY
-                    + v.speed * dv / (2.0 * (ACCEL * COMFORT_DECEL).sqrt());
-                -ACCEL * (want.max(0.0) / gap.max(0.1)).powi(2)
-            };
-            // Leader along the path.
-            let mut offset = -v.s;
-            let mut leader: Option<(f64, f64)> = None;
-            for (k, &lane) in std::iter::once(&v.lane).chain(&v.plan).enumerate() {
-                for &(s, h, j) in &self.occupancy[lane] {
-                    if j == i || (k == 0 && s <= v.s) {
-                        continue;
-                    }
-                    let gap = offset + s - h - half;
-                    let speed = if j == EGO {
-                        0.0
-                    } else {
-                        self.vehicles[j].speed
-                    };
-                    if leader.is_none_or(|(g, _)| gap < g) {
-                        leader = Some((gap, speed));
-                    }
-                }
-                // Vehicles that took another turn from our approach are still
-                // in our way while their paths overlap.
-                for &sib in &self.siblings[lane] {
-                    for &(_, h, j) in &self.occupancy[sib] {
-                        if j == i || j == EGO {
-                            continue;
-                        }
-                        let pr = town.lane(lane).line.project(self.vehicles[j].pos);
-                        if pr.distance < (v.size.1 + self.vehicles[j].size.1) / 2.0 + 0.3
-                            && (k > 0 || pr.s > v.s)
-                        {
-                            let gap = offset + pr.s - h - half;
-                            if leader.is_none_or(|(g, _)| gap < g) {
-                                leader = Some((gap, self.vehicles[j].speed));
-                            }
-                        }
-                    }
-                }
-                if leader.is_some() {
-                    break;
-                }
-                offset += town.lane(lane).length();
-                if offset > LOOKAHEAD {
-                    break;
-                }
-            }
-            if let Some((gap, speed)) = leader {
-                a += idm(gap, speed).min(0.0);
-            }
-            // Stop line at the junction ahead.
-            let lane = town.lane(v.lane);
-            let to_line = lane.length() - v.s - half - 0.5;
-            if matches!(lane.kind, LaneKind::Road { .. }) && to_line < LOOKAHEAD {
-                let next = v.plan[0];
-                let stop = match lights.approach_state(v.lane) {
-                    Some(LightState::Red) => true,
-                    Some(LightState::Yellow) => to_line > v.speed * v.speed / (2.0 * COMFORT_DECEL),
-                    _ => false,
-                } || self.conflicts[next].iter().any(|&c| {
-                    self.occupancy[c].iter().any(|o| o.2 != i)
-                        || self.entering[c].iter().any(|&o| o != i)
-                }) || {
-                    // Do not block the box: the exit lane needs room for us.
-                    let exit = v.plan[1];
-                    self.occupancy[exit]
-                        .iter()
-                        .any(|&(s, h, _)| s - h < v.size.0 + MIN_GAP)
-                };
-                if stop && to_line > -0.5 {
-                    a += idm(to_line.max(0.05), 0.0).min(0.0);
-                } else if !stop && to_line < v.speed * FRAME + 1.0 {
-                    // Crossing the line this frame: claim the connector now,
-                    // so vehicles planned after us this frame yield.
-                    self.entering[next].push(i);
-                }
-            }
-            // Pedestrians on the road ahead of us.
-            for p in obstacles.crossing {
-                if p.distance_squared(v.pos) > 45.0 * 45.0 {
+    }
+
+    /// The nearest vehicle (or the ego) ahead of vehicle `i` on its path,
+    /// as (gap, speed), searching lane by lane until one is found or the
+    /// lookahead ends: the one it keeps its distance to.
+    fn leader(&self, town: &Town, i: usize, v: &Vehicle) -> Option<(f64, f64)> {
+        let half = v.size.0 / 2.0;
+        let mut offset = -v.s;
+        let mut leader: Option<(f64, f64)> = None;
+        for (k, &lane) in std::iter::once(&v.lane).chain(&v.plan).enumerate() {
+            for &(s, h, j) in &self.occupancy[lane] {
+                if j == i || (k == 0 && s <= v.s) {
                     continue;
                 }
-                let mut offset = -v.s;
-                for &l in std::iter::once(&v.lane).chain(v.plan.iter().take(2)) {
-                    let pr = town.lane(l).line.project(*p);
-                    let ahead = offset + pr.s;
-                    if pr.distance < v.size.1 / 2.0 + 1.2 && ahead > 0.0 && ahead < 40.0 {
-                        a += idm(ahead - half - 1.0, 0.0).min(0.0);
-                        break;
-                    }
-                    offset += town.lane(l).length();
+                let gap = offset + s - h - half;
+                let speed = if j == EGO {
+                    0.0
+                } else {
+                    self.vehicles[j].speed
+                };
+                if leader.is_none_or(|(g, _)| gap < g) {
+                    leader = Some((gap, speed));
                 }
             }
-            accels.push(a.max(-9.0));
+            // Vehicles that took another turn from our approach are still
+            // in our way while their paths overlap.
+            for &sib in &self.siblings[lane] {
+                for &(_, h, j) in &self.occupancy[sib] {
+                    if j == i || j == EGO {
+                        continue;
+                    }
+                    let pr = town.lane(lane).line.project(self.vehicles[j].pos);
+                    if pr.distance < (v.size.1 + self.vehicles[j].size.1) / 2.0 + 0.3
+                        && (k > 0 || pr.s > v.s)
+                    {
+                        let gap = offset + pr.s - h - half;
+                        if leader.is_none_or(|(g, _)| gap < g) {
+                            leader = Some((gap, self.vehicles[j].speed));
+                        }
+                    }
+                }
+            }
+            if leader.is_some() {
+                break;
+            }
+            offset += town.lane(lane).length();
+            if offset > LOOKAHEAD {
+                break;
+            }
         }
-        for (v, a) in self.vehicles.iter_mut().zip(accels) {
-            v.accel = if v.parked { -v.speed / FRAME } else { a };
+        leader
+    }
+
+    /// Whether vehicle `i`, `to_line` metres before its stop line, must stop
+    /// there rather than enter connector `next`: a red light (or a yellow
+    /// it can still stop for), a crossing connector in use, or no room on
+    /// the exit lane.
+    fn must_stop(
+        &self,
+        lights: &Lights,
+        i: usize,
+        v: &Vehicle,
+        next: LaneId,
+        to_line: f64,
+    ) -> bool {
+        (match lights.approach_state(v.lane) {
+            Some(LightState::Red) => true,
+            Some(LightState::Yellow) => to_line > v.speed * v.speed / (2.0 * COMFORT_DECEL),
+            _ => false,
+        }) || self.conflicts[next].iter().any(|&c| {
+            self.occupancy[c].iter().any(|o| o.2 != i) || self.entering[c].iter().any(|&o| o != i)
+        }) || {
+            // Do not block the box: the exit lane needs room for us.
+            let exit = v.plan[1];
+            self.occupancy[exit]
+                .iter()
+                .any(|&(s, h, _)| s - h < v.size.0 + MIN_GAP)
         }
     }
 
@@ -460,4 +442,73 @@ impl Traffic {
             }
         }
     }
+}
+
+/// The occupant id of the ego in [`Traffic`]'s occupancy lists: no vehicle
+/// index can be this, and the ego is a leader standing still.
+const EGO: usize = usize::MAX;
+
+/// The speed vehicle `v` may cruise at: its own, lowered so that it can
+/// slow to the lateral-acceleration limit of each junction turn on its
+/// path within the lookahead.
+fn turn_speed(town: &Town, v: &Vehicle) -> f64 {
+    let mut v0 = v.cruise;
+    let mut to_end = town.lane(v.lane).length() - v.s;
+    for (k, &lane) in std::iter::once(&v.lane).chain(&v.plan).enumerate() {
+        if let LaneKind::Connector { movement, .. } = town.lane(lane).kind
+            && movement != Movement::Straight
+        {
+            let radius = if movement == Movement::Right {
+                6.0
+            } else {
+                10.0
+            };
+            let vt = (TURN_LATERAL * radius).sqrt();
+            let d = if k == 0 {
+                0.0
+            } else {
+                to_end - town.lane(lane).length()
+            };
+            v0 = v0.min((vt * vt + 2.0 * 1.5 * d.max(0.0)).sqrt());
+        }
+        if k < v.plan.len() {
+            to_end += town.lane(v.plan[k]).length();
+        }
+        if to_end > LOOKAHEAD {
+            break;
+        }
+    }
+    v0
+}
+
+/// The intelligent driver model's braking term for a vehicle at `speed`
+/// behind something `gap` metres ahead moving at `lead_speed`: leaders,
+/// stop lines and pedestrians all brake with it.
+fn idm(speed: f64, gap: f64, lead_speed: f64) -> f64 {
+    let dv = speed - lead_speed;
+    let want = MIN_GAP + speed * HEADWAY + speed * dv / (2.0 * (ACCEL * COMFORT_DECEL).sqrt());
+    -ACCEL * (want.max(0.0) / gap.max(0.1)).powi(2)
+}
+
+/// Adds to acceleration `a` the braking for each pedestrian on vehicle
+/// `v`'s lane or next two within 40 m, one after another in the order of
+/// `crossing` (the sum's order is part of the result).
+fn yield_to_pedestrians(town: &Town, crossing: &[DVec2], v: &Vehicle, mut a: f64) -> f64 {
+    let half = v.size.0 / 2.0;
+    for p in crossing {
+        if p.distance_squared(v.pos) > 45.0 * 45.0 {
+            continue;
+        }
+        let mut offset = -v.s;
+        for &l in std::iter::once(&v.lane).chain(v.plan.iter().take(2)) {
+            let pr = town.lane(l).line.project(*p);
+            let ahead = offset + pr.s;
+            if pr.distance < v.size.1 / 2.0 + 1.2 && ahead > 0.0 && ahead < 40.0 {
+                a += idm(v.speed, ahead - half - 1.0, 0.0).min(0.0);
+                break;
+            }
+            offset += town.lane(l).length();
+        }
+    }
+    a
 }
