@@ -19,6 +19,7 @@
 //! - [`error`]: what can go wrong, as types that name the file.
 //! - [`policy`]: a trained network as a [`sim::driver::Driver`].
 //! - [`probe`]: open-loop go/stop decisions by situation, beside the expert's.
+//! - [`saliency`]: Grad-CAM, where a network looks when it decides.
 //! - [`ship`]: a trained run reduced to its driving weights under `models/`.
 //! - [`speed`]: training-step and inference speed (`agent bench`).
 
@@ -32,6 +33,7 @@ pub mod model;
 pub mod optim;
 pub mod policy;
 pub mod probe;
+pub mod saliency;
 pub mod ship;
 pub mod speed;
 pub mod train;

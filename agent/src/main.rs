@@ -87,6 +87,49 @@ enum Cmd {
         #[arg(long, default_value_t = 64)]
         batch: usize,
     },
+    /// Grad-CAM: where each network looks when it decides a control, on
+    /// frames of a dataset picked by situation; one PNG, a row per frame
+    /// (camera, segmentation, a map per network backbone).
+    Saliency {
+        /// Networks: shipped names (squeeze, sam, sam-nm) or run
+        /// directories.
+        nets: Vec<String>,
+        /// More networks, as `--run RUN` (the same as listing them).
+        #[arg(long)]
+        run: Vec<String>,
+        /// Dataset directory (e.g. data/val).
+        #[arg(long)]
+        data: PathBuf,
+        /// Hours of it (default: all).
+        #[arg(long)]
+        hours: Option<f64>,
+        /// Only frames in this situation (the probe's rows):
+        /// starts-at-light, starts-off, waits-at-light, waits-for-agent,
+        /// waits-otherwise, moving-light, moving-agent, moving-free.
+        #[arg(long)]
+        situation: Option<String>,
+        /// Frames to show, spread evenly over those that match.
+        #[arg(long, default_value_t = 6)]
+        frames: usize,
+        /// Frames (spread evenly over those that match) whose maps are
+        /// measured: the printed table of where the maps' weight lies, by
+        /// segmentation class.
+        #[arg(long, default_value_t = 256)]
+        measure: usize,
+        /// The control output the maps explain.
+        #[arg(long, value_enum, default_value = "throttle")]
+        output: agent::saliency::Target,
+        /// Backbone layer whose feature maps are weighed (4: the usual,
+        /// 3 × 7 cells; 3: 6 × 13).
+        #[arg(long, default_value_t = 4, value_parser = clap::value_parser!(u8).range(1..=4))]
+        layer: u8,
+        /// Which checkpoint of each run: stale, best or last.
+        #[arg(long, value_enum, default_value = "stale")]
+        checkpoint: Pick,
+        /// The figure.
+        #[arg(long, default_value = "saliency.png")]
+        out: PathBuf,
+    },
     /// Time training steps and batch-1 inference.
     Bench {
         /// Settings whose backbone and batch are timed.
@@ -228,6 +271,29 @@ fn main() -> Result<()> {
             checkpoint,
             batch,
         } => probe_cmd(&nets, &data, hours, checkpoint, batch, device),
+        Cmd::Saliency {
+            mut nets,
+            run,
+            data,
+            hours,
+            situation,
+            frames,
+            measure,
+            output,
+            layer,
+            checkpoint,
+            out,
+        } => {
+            nets.extend(run);
+            let pick = Picked {
+                situation,
+                frames,
+                measure,
+                output,
+                layer: layer as usize,
+            };
+            saliency_cmd(&nets, &data, hours, checkpoint, &pick, &out, device)
+        }
         Cmd::Bench {
             profile,
             batch,
@@ -319,20 +385,7 @@ fn probe_cmd(
     device: tch::Device,
 ) -> Result<()> {
     let ds = Dataset::open(data, hours)?;
-    let models = nets
-        .iter()
-        .map(|n| {
-            let dir = if std::path::Path::new(n).is_dir() {
-                PathBuf::from(n)
-            } else {
-                agent::ship::shipped_dir(&format!("{n}-cpu"))
-            };
-            let (cfg, model, _) = train::RunDir(dir.clone())
-                .load_model(device, pick)
-                .with_context(|| format!("loading network '{n}' from {}", dir.display()))?;
-            Ok((n.clone(), model, cfg.net == NetKind::Mimic))
-        })
-        .collect::<Result<Vec<_>>>()?;
+    let models = load_nets(nets, pick, device)?;
     let refs: Vec<agent::probe::Probed> = models
         .iter()
         .map(|(name, model, mimics)| agent::probe::Probed {
@@ -350,6 +403,106 @@ fn probe_cmd(
         agent::probe::STANDING
     );
     print!("{}", report.markdown());
+    Ok(())
+}
+
+/// Networks named on the command line (shipped names or run
+/// directories), with whether each was trained to mimic.
+fn load_nets(
+    nets: &[String],
+    pick: Pick,
+    device: tch::Device,
+) -> Result<Vec<(String, agent::model::Model, bool)>> {
+    nets.iter()
+        .map(|n| {
+            let dir = if std::path::Path::new(n).is_dir() {
+                PathBuf::from(n)
+            } else {
+                agent::ship::shipped_dir(&format!("{n}-cpu"))
+            };
+            let (cfg, model, _) = train::RunDir(dir.clone())
+                .load_model(device, pick)
+                .with_context(|| format!("loading network '{n}' from {}", dir.display()))?;
+            Ok((n.clone(), model, cfg.net == NetKind::Mimic))
+        })
+        .collect()
+}
+
+/// Which frames `agent saliency` shows, and what its maps explain.
+struct Picked {
+    situation: Option<String>,
+    frames: usize,
+    measure: usize,
+    output: agent::saliency::Target,
+    layer: usize,
+}
+
+fn saliency_cmd(
+    nets: &[String],
+    data: &std::path::Path,
+    hours: Option<f64>,
+    checkpoint: Pick,
+    pick: &Picked,
+    out: &std::path::Path,
+    device: tch::Device,
+) -> Result<()> {
+    use agent::probe::Situation;
+    if nets.is_empty() {
+        bail!("name at least one network (squeeze, sam, sam-nm or a run directory)");
+    }
+    let want = match &pick.situation {
+        None => None,
+        Some(s) => Some(Situation::from_name(s).with_context(|| {
+            let names: Vec<&str> = Situation::ALL.iter().map(|s| s.name()).collect();
+            format!("--situation {s}: not one of {}", names.join(", "))
+        })?),
+    };
+    let ds = Dataset::open(data, hours)?;
+    let models = load_nets(nets, checkpoint, device)?;
+    let situations = agent::probe::situations(&ds, std::io::stderr().is_terminal())?;
+    let frames = agent::saliency::pick(&situations, want, pick.measure.max(pick.frames));
+    if frames.is_empty() {
+        bail!(
+            "{}: no frame in situation '{}'",
+            data.display(),
+            pick.situation.as_deref().unwrap_or("any")
+        );
+    }
+    let refs: Vec<(&str, &agent::model::Model)> =
+        models.iter().map(|(n, m, _)| (n.as_str(), m)).collect();
+    let shown =
+        agent::saliency::saliency(&refs, &ds, &frames, &situations, pick.output, pick.layer)?;
+    let title = format!(
+        "Grad-CAM of the {:?} output at layer {} | {} | {}",
+        pick.output,
+        pick.layer,
+        data.display(),
+        want.map_or("all frames", |s| s.label())
+    );
+    let order: Vec<_> = shown.iter().map(|f| f.situation).collect();
+    let figure: Vec<_> = agent::saliency::pick(&order, None, pick.frames)
+        .into_iter()
+        .map(|i| shown[i].clone())
+        .collect();
+    let img = agent::saliency::figure(&figure, &title);
+    sim::fsutil::write_png(out, &img).with_context(|| format!("writing {}", out.display()))?;
+    println!(
+        "Where the maps' weight lies, by segmentation class (per cent; {} frames):\n\n{}",
+        shown.len(),
+        agent::saliency::shares_markdown(&agent::saliency::class_shares(&shown))
+    );
+    println!(
+        "{}: {} of the {} frames measured, of {} ({} matching), {} maps each",
+        out.display(),
+        figure.len(),
+        shown.len(),
+        data.display(),
+        situations
+            .iter()
+            .filter(|s| want.is_none_or(|w| **s == w))
+            .count(),
+        shown.first().map_or(0, |f| f.maps.len())
+    );
     Ok(())
 }
 

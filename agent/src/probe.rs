@@ -92,6 +92,25 @@ impl Situation {
         }
     }
 
+    /// A short name for the command line (`agent saliency --situation`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Situation::StartsAtLight => "starts-at-light",
+            Situation::StartsOff => "starts-off",
+            Situation::WaitsAtLight => "waits-at-light",
+            Situation::WaitsForAgent => "waits-for-agent",
+            Situation::WaitsOtherwise => "waits-otherwise",
+            Situation::MovingLight => "moving-light",
+            Situation::MovingAgent => "moving-agent",
+            Situation::MovingFree => "moving-free",
+        }
+    }
+
+    /// The situation named `name` (see [`Situation::name`]).
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|s| s.name() == name)
+    }
+
     /// Its row: [`Situation::ALL`] lists the variants in declaration order.
     fn index(self) -> usize {
         self as usize
@@ -248,6 +267,35 @@ pub fn probe(
         report.intention_spread = i_sq / n - mean_sq;
     }
     Ok(report)
+}
+
+/// The situation of every frame of `ds`, in dataset order (as [`probe`]
+/// sorts them; `crate::saliency` picks frames by it).
+pub fn situations(ds: &Dataset, progress: bool) -> Result<Vec<Situation>, Error> {
+    let bar = if progress {
+        meter::Meter::new("situations", ds.len() as u64, "frames")
+    } else {
+        meter::Meter::hidden()
+    };
+    let needs = Needs {
+        seg: false,
+        rgb: false,
+    };
+    let mut history = History::default();
+    let mut readers = ds.readers()?;
+    let all: Vec<usize> = (0..ds.len()).collect();
+    let mut out = Vec::with_capacity(ds.len());
+    for chunk in all.chunks(256) {
+        let b = read_batch(ds, &mut readers, chunk, needs)?;
+        for (k, &g) in chunk.iter().enumerate() {
+            let c = &b.controls[k * 3..k * 3 + 3];
+            let expert = goes(c[1] as f64, c[2] as f64);
+            out.push(history.next(ds.frames[g].0, &b, k, expert));
+        }
+        bar.inc(chunk.len() as u64);
+    }
+    bar.finish();
+    Ok(out)
 }
 
 /// Whether the car has stood at a light since it last moved, frame by

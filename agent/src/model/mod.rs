@@ -168,6 +168,41 @@ impl Network {
     /// # Panics
     /// When an input the architecture needs is missing.
     pub fn forward_t(&self, input: &Input, train: bool) -> Output {
+        self.run(input, train, None).0
+    }
+
+    /// An eval-mode pass that also returns each backbone's output of
+    /// `layer` (1–4), named ("seg"; "perception", "intentions"), for
+    /// Grad-CAM (`crate::saliency`): the unfolded weights, in the graph.
+    /// A layer the backbones do not have gives no maps.
+    ///
+    /// # Panics
+    /// When an input the architecture needs is missing.
+    pub fn forward_capture(
+        &self,
+        input: &Input,
+        layer: usize,
+    ) -> (Output, Vec<(&'static str, Tensor)>) {
+        self.run(input, false, Some(layer))
+    }
+
+    /// The pass behind [`Network::forward_t`] and
+    /// [`Network::forward_capture`].
+    fn run(
+        &self,
+        input: &Input,
+        train: bool,
+        capture: Option<usize>,
+    ) -> (Output, Vec<(&'static str, Tensor)>) {
+        let mut maps = Vec::new();
+        let mut backbone = |name: &'static str, net: &ResNet, x: &Tensor| match capture {
+            None => net.forward_t(x, train),
+            Some(layer) => {
+                let (out, kept) = net.forward_capture(x, layer);
+                maps.extend(kept.map(|t| (name, t)));
+                out
+            }
+        };
         // Inputs take the weights' kind, so a bf16-converted model runs too.
         let kind = self.head_kind();
         let speed = (input.speed.to_kind(kind) / SPEED_FACTOR).unsqueeze(1);
@@ -178,7 +213,7 @@ impl Network {
                     .intentions
                     .as_ref()
                     .expect("the squeeze network needs intentions");
-                let p = seg.forward_t(&one_hot(labels).to_kind(kind), train);
+                let p = backbone("seg", seg, &one_hot(labels).to_kind(kind));
                 (p, intentions.forward(&ints.to_kind(kind)))
             }
             Perception::Mimic {
@@ -188,19 +223,20 @@ impl Network {
                 let rgb = input.rgb.as_ref().expect("the mimic network needs rgb");
                 let x = rgb.to_kind(kind) / 255.0;
                 (
-                    perception.forward_t(&x, train),
-                    intentions.forward_t(&x, train),
+                    backbone("perception", perception, &x),
+                    backbone("intentions", intentions, &x),
                 )
             }
         };
         let h = self.head.forward_t(&p, &i, &speed, train);
-        Output {
+        let out = Output {
             branches: h.branches,
             speed: h.speed,
             p,
             m: h.m,
             i,
-        }
+        };
+        (out, maps)
     }
 }
 

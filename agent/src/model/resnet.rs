@@ -281,17 +281,39 @@ impl ResNet {
             }
             return self.pool_fc(&x);
         }
+        self.forward_layers(xs, train, None).0
+    }
+
+    /// Eval-mode pass through the unfolded weights that also returns the
+    /// output of `layer` (1–4): the feature maps Grad-CAM weighs
+    /// (`crate::saliency`), still in the graph so gradients reach them.
+    /// `None` when there is no such layer.
+    pub fn forward_capture(&self, xs: &Tensor, layer: usize) -> (Tensor, Option<Tensor>) {
+        self.forward_layers(xs, false, Some(layer))
+    }
+
+    /// The unfolded pass, keeping layer `capture`'s output when asked.
+    fn forward_layers(
+        &self,
+        xs: &Tensor,
+        train: bool,
+        capture: Option<usize>,
+    ) -> (Tensor, Option<Tensor>) {
         let mut x = xs
             .apply(&self.conv1)
             .apply_t(&self.bn1, train)
             .relu()
             .max_pool2d([3, 3], [2, 2], [1, 1], [1, 1], false);
-        for layer in &self.layers {
+        let mut kept = None;
+        for (k, layer) in self.layers.iter().enumerate() {
             for block in layer {
                 x = block.forward_t(&x, train);
             }
+            if capture == Some(k + 1) {
+                kept = Some(x.shallow_clone());
+            }
         }
-        self.pool_fc(&x)
+        (self.pool_fc(&x), kept)
     }
 
     /// layer4's output → the linear output.
