@@ -201,7 +201,9 @@ struct TrainArgs {
     /// Stop after this step (with a checkpoint), resumable later.
     #[arg(long)]
     stop_after: Option<u64>,
-    /// fp32 (default) or bf16.
+    /// Numeric format. Default: for a new run `mixed` where the CPU has
+    /// bfloat16 hardware (AMX / AVX-512-BF16) and `fp32` elsewhere and on
+    /// CUDA; a resumed run keeps its own.
     #[arg(long, value_enum)]
     precision: Option<Precision>,
     /// Local file of torchvision-named ResNet weights (e.g. ImageNet) to
@@ -324,9 +326,14 @@ fn train_cmd(a: TrainArgs, device: tch::Device) -> Result<()> {
     if let Some(s) = a.seed {
         cfg.seed = s;
     }
-    if let Some(p) = a.precision {
-        cfg.precision = p;
-    }
+    cfg.precision = match a.precision {
+        Some(p) => p,
+        None if train::RunDir(a.out.clone()).config().exists() => {
+            train::RunDir(a.out.clone()).read_config()?.precision
+        }
+        None => Precision::auto(device),
+    };
+    tracing::info!(precision = ?cfg.precision, "numeric format");
     cfg.pretrained = a.pretrained;
     let data = Dataset::open(&a.data, cfg.hours)?;
     let val = a
@@ -526,7 +533,7 @@ fn bench_cmd(
         "{:<9} {:<6} {:>15} {:>22}",
         "network", "format", "train step ms", "(fwd / bwd / adam)"
     );
-    let archs = [Arch::Squeeze, Arch::Mimic];
+    let archs = [Arch::Squeeze, Arch::Mimic, Arch::Single];
     let config = |arch| agent::model::ModelConfig {
         arch,
         backbone: cfg.backbone,

@@ -126,7 +126,7 @@ impl Policy {
                     ),
                 }
             }
-            Arch::Mimic => {
+            Arch::Mimic | Arch::Single => {
                 let rgb = cams
                     .iter()
                     .map(|c| c.rgb.as_slice())

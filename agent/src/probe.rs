@@ -185,7 +185,7 @@ pub fn probe(
     let arch = |p: &Probed| p.model.net.config().arch;
     let needs = Needs {
         seg: nets.iter().any(|p| arch(p) == Arch::Squeeze),
-        rgb: nets.iter().any(|p| arch(p) == Arch::Mimic),
+        rgb: nets.iter().any(|p| arch(p).sees_rgb()),
     };
     let reference = nets.iter().position(|p| arch(p) == Arch::Squeeze);
     let bar = if progress {

@@ -33,7 +33,7 @@ pub fn random_input(arch: Arch, n: i64, device: Device) -> Input {
             speed: Tensor::rand([n], (Kind::Float, device)) * 10.0,
             intentions: Some(Tensor::rand([n, 3], (Kind::Float, device))),
         },
-        Arch::Mimic => Input {
+        Arch::Mimic | Arch::Single => Input {
             seg: None,
             rgb: Some(Tensor::randint(256, [n, 3, h, w], opts)),
             speed: Tensor::rand([n], (Kind::Float, device)) * 10.0,

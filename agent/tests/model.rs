@@ -25,16 +25,18 @@ fn close(a: f64, b: f64) {
 }
 
 #[test]
-fn output_shapes_of_both_networks() {
+fn output_shapes_of_every_network() {
     one_thread();
-    for arch in [Arch::Squeeze, Arch::Mimic] {
+    for arch in [Arch::Squeeze, Arch::Mimic, Arch::Single] {
         let m = Model::new(tiny_model(arch), Device::Cpu, 1);
         let out = m.net.forward_t(&random_input(arch, 3, Device::Cpu), false);
         assert_eq!(out.branches.size(), [3, 4, 3], "{arch:?}");
         assert_eq!(out.speed.size(), [3]);
         assert_eq!(out.p.size(), [3, 512]);
         assert_eq!(out.m.size(), [3, 128]);
-        assert_eq!(out.i.size(), [3, 128]);
+        // CILRS has no intentions embedding.
+        let i = if arch == Arch::Single { 0 } else { 128 };
+        assert_eq!(out.i.size(), [3, i]);
         // M and (for the squeeze network) I are post-ReLU.
         assert!(out.m.min().double_value(&[]) >= 0.0);
         if arch == Arch::Squeeze {
@@ -226,7 +228,7 @@ fn the_speed_branch_does_not_see_the_speed_input() {
 #[test]
 fn folding_batch_norm_keeps_the_eval_output() {
     one_thread();
-    for arch in [Arch::Squeeze, Arch::Mimic] {
+    for arch in [Arch::Squeeze, Arch::Mimic, Arch::Single] {
         let mut m = Model::new(tiny_model(arch), Device::Cpu, 4);
         let input = random_input(arch, 3, Device::Cpu);
         // Running statistics away from their initial 0 / 1.
@@ -236,11 +238,11 @@ fn folding_batch_norm_keeps_the_eval_output() {
         let before = tch::no_grad(|| m.net.forward_t(&input, false));
         m.net.fold(Kind::Float);
         let after = tch::no_grad(|| m.net.forward_t(&input, false));
-        for (a, b) in [
-            (&after.branches, &before.branches),
-            (&after.p, &before.p),
-            (&after.i, &before.i),
-        ] {
+        let mut pairs = vec![(&after.branches, &before.branches), (&after.p, &before.p)];
+        if arch != Arch::Single {
+            pairs.push((&after.i, &before.i));
+        }
+        for (a, b) in pairs {
             let d = (a - b).abs().max().double_value(&[]);
             let scale = b.abs().max().double_value(&[]);
             assert!(

@@ -275,3 +275,44 @@ fn a_shipped_network_is_the_run_without_its_optimizer() {
     let text = std::fs::read_to_string(out.join("provenance.ron")).unwrap();
     assert!(text.contains("a note"), "{text}");
 }
+
+/// CILRS (one RGB ResNet, speed input and speed prediction, no side
+/// tasks) learns, round-trips through its checkpoint, is refused by a
+/// mimic network's variables, and needs no embeddings.
+#[test]
+fn cilrs_trains_round_trips_and_is_its_own_network() {
+    one_thread();
+    let tmp = tempfile::tempdir().unwrap();
+    let ds = synthetic(&tmp.path().join("data"));
+    let run = tmp.path().join("cilrs");
+    let mut cfg = tiny_config(NetKind::Cilrs, 8, 60);
+    cfg.log_every = 10;
+    train::train(&cfg, &ds, None, None, &run, &opts(None)).unwrap();
+    let losses: Vec<f64> = metrics::read(&RunDir(run.clone()).metrics())
+        .unwrap()
+        .iter()
+        .filter_map(|r| match r {
+            metrics::Record::Train { loss, .. } => Some(*loss),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(losses.len(), 6);
+    assert!(
+        losses[5] < 0.8 * losses[0],
+        "CILRS loss did not fall: {losses:?}"
+    );
+    let (loaded, model, _) = RunDir(run.clone())
+        .load_model(Device::Cpu, Pick::Last)
+        .unwrap();
+    assert_eq!(loaded.net, NetKind::Cilrs);
+    assert_eq!(model.net.config().arch, agent::model::Arch::Single);
+    let ck = agent::checkpoint::load(&RunDir(run.clone()).last()).unwrap();
+    let mut mimic = agent::model::Model::new(
+        common::tiny_model(agent::model::Arch::Mimic),
+        Device::Cpu,
+        0,
+    );
+    assert!(ck.restore_model(&mut mimic).is_err());
+    // Half the mimic architecture's backbones: fewer parameters.
+    assert!(model.parameters() < mimic.parameters());
+}

@@ -69,14 +69,14 @@ fn a_network_sees_the_same_frame_when_training_and_when_driving() {
 
     // The two networks, each twice: as the trainer holds it and as the
     // benchmark drives it (batch norms folded), from the same seed.
-    let nets: Vec<(Model, Policy, Needs)> = [NetKind::Squeeze, NetKind::Mimic]
+    let nets: Vec<(Model, Policy, Needs)> = [NetKind::Squeeze, NetKind::Mimic, NetKind::Cilrs]
         .into_iter()
         .map(|net| {
             let tc = tiny_config(net, 4, 1);
             let model = Model::new(tc.model(), Device::Cpu, 11);
             let needs = Needs {
                 seg: tc.net.arch() == Arch::Squeeze,
-                rgb: tc.net.arch() == Arch::Mimic,
+                rgb: tc.net.arch().sees_rgb(),
             };
             (model, Policy::untrained(tc, 11), needs)
         })

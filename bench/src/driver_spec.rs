@@ -1,5 +1,5 @@
 //! Which driver a benchmark runs: `expert`, or a trained run directory
-//! (`squeeze:PATH`, `mimic:PATH`, `sam-nm:PATH`, or `net:PATH` for any run
+//! (`squeeze:PATH`, `mimic:PATH`, `sam-nm:PATH`, `cilrs:PATH`, or `net:PATH` for any run
 //! the agent crate can load), optionally with the checkpoint to drive
 //! (`squeeze:PATH@best`; the default is where early stopping fired, as in
 //! the original).
@@ -17,7 +17,7 @@ pub enum DriverSpec {
     Expert,
     /// A trained network's run directory; `kind` is what the user called it.
     Network {
-        /// `squeeze`, `mimic`, `sam-nm` or `net`.
+        /// `squeeze`, `mimic`, `sam-nm`, `cilrs` or `net`.
         kind: String,
         /// Run directory (config.ron and its checkpoints).
         path: PathBuf,
@@ -52,7 +52,9 @@ impl std::str::FromStr for DriverSpec {
             });
         }
         match s.split_once(':') {
-            Some((kind @ ("squeeze" | "mimic" | "sam-nm" | "net"), rest)) if !rest.is_empty() => {
+            Some((kind @ ("squeeze" | "mimic" | "sam-nm" | "cilrs" | "net"), rest))
+                if !rest.is_empty() =>
+            {
                 let (path, pick) = match rest.rsplit_once('@') {
                     Some((p, k)) if !p.is_empty() => (p, k.parse::<Pick>()?),
                     _ => (rest, Pick::Stale),
@@ -65,7 +67,7 @@ impl std::str::FromStr for DriverSpec {
                 })
             }
             _ => Err(format!(
-                "unknown driver '{s}': expected expert, a shipped network (squeeze, sam, sam-nm), squeeze:RUN_DIR, mimic:RUN_DIR, sam-nm:RUN_DIR or net:RUN_DIR (optionally @stale, @best or @last)"
+                "unknown driver '{s}': expected expert, a shipped network (squeeze, sam, sam-nm), squeeze:RUN_DIR, mimic:RUN_DIR, sam-nm:RUN_DIR, cilrs:RUN_DIR or net:RUN_DIR (optionally @stale, @best or @last)"
             )),
         }
     }
@@ -129,7 +131,8 @@ impl DriverSpec {
             let cfg = run.read_config().map_err(|e| e.to_string())?;
             let arch_ok = match kind.as_str() {
                 "squeeze" => cfg.net == agent::train::NetKind::Squeeze,
-                "mimic" | "sam-nm" => cfg.net != agent::train::NetKind::Squeeze,
+                "mimic" | "sam-nm" => cfg.net.arch() == agent::model::Arch::Mimic,
+                "cilrs" => cfg.net == agent::train::NetKind::Cilrs,
                 _ => true,
             };
             if !arch_ok {

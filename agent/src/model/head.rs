@@ -113,12 +113,13 @@ pub struct HeadOut {
 }
 
 impl Head {
-    /// A freshly initialised head.
-    pub fn new(p: nn::Path) -> Self {
+    /// A freshly initialised head over an intentions embedding of width
+    /// `intentions` ([`EMBED`]; 0 for a network without one, CILRS).
+    pub fn new(p: nn::Path, intentions: i64) -> Self {
         Self {
             speed_in: Mlp2::new(&p / "speed_in", 1),
-            joint: linear(&p / "joint", PERCEPTION + 2 * EMBED, JOINT),
-            joint_speed: linear(&p / "joint_speed", PERCEPTION + EMBED, JOINT),
+            joint: linear(&p / "joint", PERCEPTION + EMBED + intentions, JOINT),
+            joint_speed: linear(&p / "joint_speed", PERCEPTION + intentions, JOINT),
             branches: (0..BRANCHES)
                 .map(|k| Branch::new(&p / "branch" / k, 3))
                 .collect(),
@@ -126,8 +127,8 @@ impl Head {
         }
     }
 
-    /// `p` perception (N, 512), `i` intentions embedding (N, 128), `speed`
-    /// the scaled speed (N, 1).
+    /// `p` perception (N, 512), `i` intentions embedding (N, 128, or N, 0
+    /// without one), `speed` the scaled speed (N, 1).
     ///
     /// The speed branch sees only perception and intentions, not the speed
     /// input, so it cannot copy it (the original's J2).

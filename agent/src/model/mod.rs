@@ -28,6 +28,16 @@ pub enum Arch {
     /// RGB and speed, two ResNets (perception and intentions): the mimic
     /// network and the SAM-NM baseline share it.
     Mimic,
+    /// RGB and speed, one ResNet and no intentions embedding: CILRS
+    /// (Codevilla et al., 2019), the paper's main comparable baseline.
+    Single,
+}
+
+impl Arch {
+    /// Whether it drives from the camera's RGB (not the segmentation).
+    pub fn sees_rgb(self) -> bool {
+        self != Arch::Squeeze
+    }
 }
 
 /// Everything that fixes a network's shape.
@@ -66,7 +76,8 @@ pub struct Output {
     /// (N, 128) speed embedding `M` (post-ReLU).
     pub m: Tensor,
     /// (N, 128) intentions embedding `I` (post-ReLU for the squeeze
-    /// network, the second ResNet's linear output for the mimic network).
+    /// network, the second ResNet's linear output for the mimic network;
+    /// (N, 0) for CILRS, which has none).
     pub i: Tensor,
 }
 
@@ -106,6 +117,9 @@ enum Perception {
         perception: ResNet,
         intentions: ResNet,
     },
+    Single {
+        perception: ResNet,
+    },
 }
 
 /// A squeeze or mimic network.
@@ -129,11 +143,19 @@ impl Network {
                 perception: ResNet::new(&p / "rgb_perception", bb, 3, PERCEPTION),
                 intentions: ResNet::new(&p / "rgb_intentions", bb, 3, EMBED),
             },
+            Arch::Single => Perception::Single {
+                perception: ResNet::new(&p / "rgb_perception", bb, 3, PERCEPTION),
+            },
+        };
+        let intentions = if config.arch == Arch::Single {
+            0
+        } else {
+            EMBED
         };
         Self {
             config,
             perception,
-            head: Head::new(&p / "head"),
+            head: Head::new(&p / "head", intentions),
         }
     }
 
@@ -160,6 +182,7 @@ impl Network {
                 perception.fold(kind);
                 intentions.fold(kind);
             }
+            Perception::Single { perception } => perception.fold(kind),
         }
     }
 
@@ -226,6 +249,13 @@ impl Network {
                     backbone("perception", perception, &x),
                     backbone("intentions", intentions, &x),
                 )
+            }
+            Perception::Single { perception } => {
+                let rgb = input.rgb.as_ref().expect("CILRS needs rgb");
+                let x = rgb.to_kind(kind) / 255.0;
+                let p = backbone("perception", perception, &x);
+                let none = Tensor::zeros([p.size()[0], 0], (kind, p.device()));
+                (p, none)
             }
         };
         let h = self.head.forward_t(&p, &i, &speed, train);

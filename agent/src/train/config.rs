@@ -17,6 +17,9 @@ pub enum NetKind {
     Mimic,
     /// The mimic architecture without the mimic loss (SAM-NM).
     SamNm,
+    /// CILRS: one ResNet on RGB and speed, the speed-prediction branch, no
+    /// side tasks.
+    Cilrs,
 }
 
 impl NetKind {
@@ -25,6 +28,7 @@ impl NetKind {
         match self {
             NetKind::Squeeze => Arch::Squeeze,
             NetKind::Mimic | NetKind::SamNm => Arch::Mimic,
+            NetKind::Cilrs => Arch::Single,
         }
     }
 

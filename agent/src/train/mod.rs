@@ -136,16 +136,8 @@ pub struct Summary {
 }
 
 fn needs(config: &TrainConfig) -> Needs {
-    match config.net.arch() {
-        crate::model::Arch::Squeeze => Needs {
-            seg: true,
-            rgb: false,
-        },
-        crate::model::Arch::Mimic => Needs {
-            seg: false,
-            rgb: true,
-        },
-    }
+    let rgb = config.net.arch().sees_rgb();
+    Needs { seg: !rgb, rgb }
 }
 
 /// The dropout stream of step `s`: reseeded every step so a resumed run
