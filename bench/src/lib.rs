@@ -25,7 +25,9 @@
 
 pub mod driver_spec;
 pub mod episode;
-pub mod judge;
+/// The judge lives in `sim` (one verdict for every runner); re-exported
+/// here, where the benchmarks' code names it.
+pub use sim::judge;
 pub mod lockstep;
 pub mod published;
 pub mod record;

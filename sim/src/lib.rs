@@ -22,7 +22,10 @@
 //!   observation it is given, with the rule-computed stop intentions and
 //!   waypoints.
 //! - [`episode`]: one driving episode — world, route, progress,
-//!   infractions.
+//!   infractions; [`judge`]: the benchmarks' verdict on it, frame by
+//!   frame (here, not in `bench`, so that anything stepping episodes — the
+//!   Python package included — judges them the same way without the
+//!   benchmark's network dependencies).
 //! - [`expert`]: the rule-based expert and its noise, and its evaluation
 //!   over random routes.
 //! - [`dataset`] (the training set on disk) and [`collect`] (the
@@ -39,6 +42,7 @@ pub mod episode;
 pub mod expert;
 pub mod fsutil;
 pub mod geom;
+pub mod judge;
 pub mod lock;
 pub mod map;
 pub mod render;

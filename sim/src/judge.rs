@@ -8,10 +8,10 @@
 //! frame adds more than 2 N·s (vehicles, other) or 1.5 N·s (pedestrians),
 //! i.e. practically any real contact, as in CARLA.
 
+use crate::world::{Collisions, LightState, Measurements};
+use crate::{Surface, Town};
 use glam::DVec2;
 use serde::{Deserialize, Serialize};
-use sim::world::{Collisions, LightState, Measurements};
-use sim::{Surface, Town};
 
 /// Per-frame collision intensity that fails a NoCrash episode, N·s:
 /// CARLA's threshold / 2, converted from kg·cm/s.
@@ -233,9 +233,9 @@ impl Judge {
         if ego.speed >= MIN_RECORD_SPEED {
             for (hit, impulse) in &m.hits {
                 let k = match hit {
-                    sim::world::Hit::Vehicle(_) => 0,
-                    sim::world::Hit::Pedestrian(_) => 1,
-                    sim::world::Hit::Other => 2,
+                    crate::world::Hit::Vehicle(_) => 0,
+                    crate::world::Hit::Pedestrian(_) => 1,
+                    crate::world::Hit::Other => 2,
                 };
                 frame[k] += impulse.abs();
             }
@@ -279,9 +279,9 @@ impl Judge {
         let Some(Some((driven_then, v))) = self.yellow_onsets.get(id).copied() else {
             return false;
         };
-        let spec = sim::world::CarSpec::default();
+        let spec = crate::world::CarSpec::default();
         let room = self.driven_m - driven_then + LINE_AHEAD_M - spec.size.0 / 2.0;
-        let stopping = v * sim::world::FRAME_DT + v * v / (2.0 * spec.max_decel(v / 2.0));
+        let stopping = v * crate::world::FRAME_DT + v * v / (2.0 * spec.max_decel(v / 2.0));
         stopping > room
     }
 

@@ -1,0 +1,32 @@
+"""samdrive for Python: the SAM paper's driving world without CARLA.
+
+- ``samdrive.DrivingEnv``: a Gymnasium environment (RGB and segmentation
+  camera, speed, command, stop intentions; NoCrash's judge), registered as
+  ``samdrive/NoCrash-Town01-v0`` and ``samdrive/NoCrash-Town02-v0``.
+- ``samdrive.Dataset``: the collector's episode files (``sim collect``) as
+  numpy arrays, with a ``torch.utils.data.Dataset`` adapter.
+- ``samdrive.expert_policy``: the rule-based expert, as a policy of an env.
+"""
+
+from .env import DrivingEnv, expert_policy
+from .dataset import Dataset
+
+__all__ = ["DrivingEnv", "Dataset", "expert_policy"]
+
+
+def _register():
+    import gymnasium
+
+    for town in ("Town01", "Town02"):
+        for task in ("Empty", "Regular", "Dense"):
+            suffix = "" if task == "Empty" else f"{task}-"
+            env_id = f"samdrive/NoCrash-{suffix}{town}-v0"
+            if env_id not in gymnasium.registry:
+                gymnasium.register(
+                    id=env_id,
+                    entry_point="samdrive.env:DrivingEnv",
+                    kwargs={"town": town, "task": task.lower()},
+                )
+
+
+_register()

@@ -1,0 +1,91 @@
+"""The collector's episode files (``sim collect``) as numpy arrays.
+
+``Dataset(dir)[i]`` is frame ``i`` of the collection in episode order: a
+dict with ``rgb`` (88 x 200 x 3 uint8), ``segmentation`` (88 x 200 uint8),
+``speed`` (m/s), ``command`` (CARLA's code), ``intentions`` (3 floats) and
+the expert's label ``controls`` (steer, throttle, brake). ``torch()``
+gives a ``torch.utils.data.Dataset`` of the same frames as tensors.
+"""
+
+import bisect
+import json
+
+import numpy as np
+
+from . import _native
+
+H, W = 88, 200
+
+
+class Dataset:
+    """Random access to every frame of a collection directory."""
+
+    def __init__(self, directory):
+        self.directory = str(directory)
+        paths = _native.episode_files(self.directory)
+        if not paths:
+            raise FileNotFoundError(f"{self.directory}: no episode files (sim collect writes them)")
+        self._paths = [str(p) for p in paths]
+        self._files = {}
+        self._starts = []
+        n = 0
+        for p in self._paths:
+            self._starts.append(n)
+            n += len(self._file(p))
+        self._len = n
+
+    def _file(self, path):
+        f = self._files.get(path)
+        if f is None:
+            f = _native.EpisodeFile(path)
+            self._files[path] = f
+        return f
+
+    def __len__(self):
+        return self._len
+
+    def episodes(self):
+        """The episode files, in order, with their settings."""
+        return [(p, json.loads(self._file(p).meta())) for p in self._paths]
+
+    def __getitem__(self, i):
+        if not isinstance(i, (int, np.integer)):
+            raise TypeError(f"frame index {i!r}: an integer")
+        if i < 0:
+            i += self._len
+        if not 0 <= i < self._len:
+            raise IndexError(f"frame {i} of {self._len}")
+        e = bisect.bisect_right(self._starts, i) - 1
+        raw = self._file(self._paths[e]).frame(int(i - self._starts[e]))
+        return {
+            "rgb": np.frombuffer(raw["rgb"], dtype=np.uint8).reshape(H, W, 3),
+            "segmentation": np.frombuffer(raw["segmentation"], dtype=np.uint8).reshape(H, W),
+            "speed": np.float32(raw["speed"]),
+            "command": int(raw["command"]),
+            "intentions": np.array(raw["intentions"], dtype=np.float32),
+            "controls": np.array([raw["steer"], raw["throttle"], raw["brake"]], dtype=np.float32),
+        }
+
+    def torch(self):
+        """The frames as a ``torch.utils.data.Dataset`` of tensors (needs
+        torch): RGB channels first as float in [0, 1], the rest as is."""
+        import torch
+
+        outer = self
+
+        class _Frames(torch.utils.data.Dataset):
+            def __len__(self):
+                return len(outer)
+
+            def __getitem__(self, i):
+                f = outer[i]
+                return {
+                    "rgb": torch.from_numpy(f["rgb"].copy()).permute(2, 0, 1).float() / 255.0,
+                    "segmentation": torch.from_numpy(f["segmentation"].copy()).long(),
+                    "speed": torch.tensor(f["speed"]),
+                    "command": torch.tensor(f["command"]),
+                    "intentions": torch.from_numpy(f["intentions"]),
+                    "controls": torch.from_numpy(f["controls"]),
+                }
+
+        return _Frames()

@@ -1,0 +1,411 @@
+//! `samdrive._native`: the simulator and the dataset for Python.
+//!
+//! Two classes, kept small so that the Python layer (`samdrive/`) owns the
+//! Gymnasium conventions and this one only the Rust objects:
+//!
+//! - [`Simulator`]: a town's world, route, camera, expert and judge, one
+//!   episode at a time (`reset`, `step`, `observe`), judged by the same
+//!   rules as the `bench` binary (`sim::judge`).
+//! - [`EpisodeFile`]: one of the collector's episode files, frame by frame
+//!   (`sim::dataset::EpisodeReader`).
+//!
+//! Images cross as `bytes` (row-major, 88 × 200 × 3 and 88 × 200); the
+//! Python layer makes numpy arrays of them without a copy. Every failure
+//! is a Python exception naming what was wrong, never a crash.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use pyo3::exceptions::{PyIOError, PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::{PyBytes, PyDict};
+use sim::Town;
+use sim::dataset::EpisodeReader;
+use sim::driver::Driver;
+use sim::episode::Episode;
+use sim::expert::Expert;
+use sim::judge::{End, Judge, Rules};
+use sim::render::{CameraImage, Renderer, TownScene};
+use sim::weather::Weather;
+use sim::world::{Control, Scenario};
+
+/// A message as a Python `ValueError`.
+fn bad(msg: impl std::fmt::Display) -> PyErr {
+    PyValueError::new_err(msg.to_string())
+}
+
+/// One episode under way: its world, route, judge and the expert beside it.
+struct Live {
+    ep: Episode,
+    judge: Judge,
+    town: Arc<Town>,
+    weather: u8,
+    route_m: f64,
+    timeout_s: f64,
+    end: Option<End>,
+    expert: Expert,
+    camera: Option<CameraImage>,
+}
+
+/// The simulator: towns, weathers and the camera loaded once, one episode
+/// at a time.
+#[pyclass(unsendable, module = "samdrive._native")]
+struct Simulator {
+    towns: BTreeMap<String, Arc<Town>>,
+    weathers: BTreeMap<u8, Weather>,
+    renderer: Option<Renderer>,
+    scenes: BTreeMap<String, TownScene>,
+    camera: bool,
+    live: Option<Live>,
+}
+
+impl Simulator {
+    fn town(&mut self, name: &str) -> PyResult<Arc<Town>> {
+        if let Some(t) = self.towns.get(name) {
+            return Ok(t.clone());
+        }
+        let t = Arc::new(Town::load(sim::assets::town_path(name)).map_err(bad)?);
+        self.towns.insert(name.to_string(), t.clone());
+        Ok(t)
+    }
+
+    fn weather(&mut self, id: u8) -> PyResult<()> {
+        if let std::collections::btree_map::Entry::Vacant(slot) = self.weathers.entry(id) {
+            let dir = sim::assets::data_root().join("weathers");
+            slot.insert(Weather::load_id(&dir, id).map_err(bad)?);
+        }
+        Ok(())
+    }
+
+    fn live(&self) -> PyResult<&Live> {
+        self.live
+            .as_ref()
+            .ok_or_else(|| PyRuntimeError::new_err("no episode: call reset() first"))
+    }
+
+    /// Renders the live episode's camera (when the simulator has one).
+    fn render(&mut self) -> PyResult<()> {
+        let Some(live) = self.live.as_mut() else {
+            return Ok(());
+        };
+        if !self.camera {
+            return Ok(());
+        }
+        let name = live.town.name().to_string();
+        if !self.scenes.contains_key(&name) {
+            if self.renderer.is_none() {
+                self.renderer =
+                    Some(Renderer::new().map_err(|e| PyRuntimeError::new_err(e.to_string()))?);
+            }
+            let scene = self
+                .renderer
+                .as_ref()
+                .expect("just made")
+                .prepare(&live.town);
+            let scene = scene.map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+            self.scenes.insert(name.clone(), scene);
+        }
+        let renderer = self.renderer.as_mut().expect("made with the scene");
+        let weather = &self.weathers[&live.weather];
+        let cam = renderer
+            .render(&self.scenes[&name], live.ep.world(), weather)
+            .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+        live.camera = Some(cam);
+        Ok(())
+    }
+}
+
+#[pymethods]
+impl Simulator {
+    /// A simulator; `camera=False` skips rendering (observations without
+    /// images, several times faster).
+    #[new]
+    #[pyo3(signature = (camera = true))]
+    fn new(camera: bool) -> Self {
+        Self {
+            towns: BTreeMap::new(),
+            weathers: BTreeMap::new(),
+            renderer: None,
+            scenes: BTreeMap::new(),
+            camera,
+            live: None,
+        }
+    }
+
+    /// Starts an episode in `town` under CARLA weather `weather` from
+    /// spawn point `start` to spawn point `goal`, with that much traffic,
+    /// seeded by `seed`. Timeout: NoCrash's (720 s per km of route + 20 s)
+    /// unless `timeout_s` is given; arrival within `success_m` of the goal;
+    /// a collision ends it when `collisions_end`.
+    #[pyo3(signature = (town, weather, start, goal, vehicles = 0, pedestrians = 0, seed = 0,
+        timeout_s = None, success_m = 2.0, collisions_end = true))]
+    #[allow(clippy::too_many_arguments)]
+    fn reset(
+        &mut self,
+        town: &str,
+        weather: u8,
+        start: usize,
+        goal: usize,
+        vehicles: usize,
+        pedestrians: usize,
+        seed: u64,
+        timeout_s: Option<f64>,
+        success_m: f64,
+        collisions_end: bool,
+    ) -> PyResult<()> {
+        let t = self.town(town)?;
+        self.weather(weather)?;
+        let spawns = t.spawn_points();
+        for (what, i) in [("start", start), ("goal", goal)] {
+            if i >= spawns.len() {
+                return Err(bad(format!(
+                    "{what} {i}: {} has spawn points 0..{}",
+                    t.name(),
+                    spawns.len()
+                )));
+            }
+        }
+        if !(success_m.is_finite() && success_m > 0.0) {
+            return Err(bad(format!("success_m {success_m}: must be positive")));
+        }
+        let scenario = Scenario {
+            town: t.clone(),
+            weather,
+            vehicles,
+            pedestrians,
+            seed,
+            ego: Some(start),
+        };
+        let ep =
+            Episode::new(scenario, goal).map_err(|e| bad(format!("{town} {start}→{goal}: {e}")))?;
+        let route_m = ep.route().length();
+        let timeout_s = timeout_s.unwrap_or(route_m / 1000.0 * 720.0 + 20.0);
+        if !(timeout_s.is_finite() && timeout_s > 0.0) {
+            return Err(bad(format!("timeout_s {timeout_s}: must be positive")));
+        }
+        let rules = Rules {
+            success_m,
+            timeout_s,
+            collisions_end,
+        };
+        let mut expert = Expert::default();
+        expert.reset(ep.info());
+        let judge = Judge::new(rules, spawns[goal].pos);
+        self.live = Some(Live {
+            ep,
+            judge,
+            town: t,
+            weather,
+            route_m,
+            timeout_s,
+            end: None,
+            expert,
+            camera: None,
+        });
+        self.render()
+    }
+
+    /// Steps one 0.1 s frame with the control (clamped to its ranges) and
+    /// judges it: the episode's end ("success", "timeout",
+    /// "collision_vehicle", "collision_pedestrian", "collision_other"), or
+    /// None while it goes on.
+    fn step(&mut self, steer: f64, throttle: f64, brake: f64) -> PyResult<Option<String>> {
+        let live = self
+            .live
+            .as_mut()
+            .ok_or_else(|| PyRuntimeError::new_err("no episode: call reset() first"))?;
+        if live.end.is_some() {
+            return Err(PyRuntimeError::new_err(
+                "the episode has ended: call reset() for the next one",
+            ));
+        }
+        let control = Control {
+            steer,
+            throttle,
+            brake,
+        }
+        .clamped();
+        live.ep.step(control);
+        let world = live.ep.world();
+        live.end = live
+            .judge
+            .frame(&world.scenario().town, world.measurements());
+        let end = live.end.map(end_name);
+        self.render()?;
+        Ok(end)
+    }
+
+    /// What a driver sees now: `rgb` and `segmentation` (bytes, or None
+    /// without a camera), `speed` (m/s), `command` (CARLA's code: 2 follow,
+    /// 3 left, 4 right, 5 straight, 0 goal), `intentions` (traffic light,
+    /// vehicle, pedestrian; 1 = free, 0 = stop), and where the episode
+    /// stands: `time_s`, `progress_m`, `route_m`, `timeout_s`, the judge's
+    /// `counts` (JSON) and the ego's `x`, `y`, `yaw` (privileged).
+    fn observe<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let live = self.live()?;
+        let obs = live.ep.observe(live.camera.as_ref());
+        let d = PyDict::new(py);
+        match &live.camera {
+            Some(c) => {
+                d.set_item("rgb", PyBytes::new(py, &c.rgb))?;
+                d.set_item("segmentation", PyBytes::new(py, &c.seg))?;
+            }
+            None => {
+                d.set_item("rgb", py.None())?;
+                d.set_item("segmentation", py.None())?;
+            }
+        }
+        d.set_item("speed", obs.speed)?;
+        d.set_item("command", live.ep.command().code())?;
+        let i = obs.intentions;
+        d.set_item("intentions", (i.traffic_light, i.vehicle, i.pedestrian))?;
+        d.set_item("time_s", live.ep.world().time())?;
+        d.set_item("progress_m", live.ep.progress())?;
+        d.set_item("route_m", live.route_m)?;
+        d.set_item("timeout_s", live.timeout_s)?;
+        let counts = serde_json::to_string(&live.judge.counts())
+            .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+        d.set_item("counts", counts)?;
+        d.set_item("driven_m", live.judge.driven_m())?;
+        let (x, y, yaw) = live
+            .ep
+            .world()
+            .measurements()
+            .ego
+            .map_or((0.0, 0.0, 0.0), |e| (e.pos.x, e.pos.y, e.yaw));
+        d.set_item("x", x)?;
+        d.set_item("y", y)?;
+        d.set_item("yaw", yaw)?;
+        Ok(d)
+    }
+
+    /// The rule-based expert's (steer, throttle, brake) for the frame now
+    /// (privileged: it sees the whole world).
+    fn expert(&mut self) -> PyResult<(f64, f64, f64)> {
+        let live = self
+            .live
+            .as_mut()
+            .ok_or_else(|| PyRuntimeError::new_err("no episode: call reset() first"))?;
+        let obs = live.ep.observe(live.camera.as_ref());
+        let command = live.ep.command();
+        let c = live.expert.act(&obs, command);
+        Ok((c.steer, c.throttle, c.brake))
+    }
+
+    /// Spawn points of `town`: how many there are.
+    fn spawn_points(&mut self, town: &str) -> PyResult<usize> {
+        Ok(self.town(town)?.spawn_points().len())
+    }
+}
+
+/// The Python name of an episode's end.
+fn end_name(end: End) -> String {
+    match end {
+        End::Success => "success".into(),
+        End::Timeout => "timeout".into(),
+        End::Collision(c) => format!("collision_{c:?}").to_lowercase(),
+    }
+}
+
+/// One episode file of a collection, frame by frame.
+#[pyclass(unsendable, module = "samdrive._native")]
+struct EpisodeFile {
+    reader: EpisodeReader,
+    path: PathBuf,
+}
+
+#[pymethods]
+impl EpisodeFile {
+    /// Opens (and checks the header of) the episode file at `path`.
+    #[new]
+    fn new(path: PathBuf) -> PyResult<Self> {
+        let reader = EpisodeReader::open(&path)
+            .map_err(|e| PyIOError::new_err(format!("{}: {e}", path.display())))?;
+        Ok(Self { reader, path })
+    }
+
+    /// Frames in the file.
+    fn __len__(&self) -> usize {
+        self.reader.len()
+    }
+
+    /// The episode's settings (town, weather, traffic, seed, start, goals)
+    /// as JSON.
+    fn meta(&self) -> PyResult<String> {
+        serde_json::to_string(&self.reader.meta).map_err(|e| PyRuntimeError::new_err(e.to_string()))
+    }
+
+    /// Frame `i`: `rgb`, `segmentation` (bytes), `speed`, `command`,
+    /// `intentions`, the expert's label `steer`/`throttle`/`brake`, and the
+    /// control that was applied (with the collector's noise).
+    fn frame<'py>(&mut self, py: Python<'py>, i: usize) -> PyResult<Bound<'py, PyDict>> {
+        if i >= self.reader.len() {
+            return Err(pyo3::exceptions::PyIndexError::new_err(format!(
+                "{}: frame {i} of {}",
+                self.path.display(),
+                self.reader.len()
+            )));
+        }
+        let f = self
+            .reader
+            .frame(i)
+            .map_err(|e| PyIOError::new_err(format!("{}: frame {i}: {e}", self.path.display())))?;
+        let d = PyDict::new(py);
+        d.set_item("rgb", PyBytes::new(py, &f.rgb))?;
+        d.set_item("segmentation", PyBytes::new(py, &f.seg))?;
+        d.set_item("speed", f.speed)?;
+        d.set_item("command", f.command.code())?;
+        let n = f.intentions;
+        d.set_item("intentions", (n.traffic_light, n.vehicle, n.pedestrian))?;
+        d.set_item("steer", f.expert.steer)?;
+        d.set_item("throttle", f.expert.throttle)?;
+        d.set_item("brake", f.expert.brake)?;
+        let a = f.applied;
+        d.set_item("applied", (a.steer, a.throttle, a.brake))?;
+        Ok(d)
+    }
+}
+
+/// The episode files of the collection in `dir`, in episode order.
+#[pyfunction]
+fn episode_files(dir: PathBuf) -> PyResult<Vec<PathBuf>> {
+    let list = sim::dataset::episodes(&dir)
+        .map_err(|e| PyIOError::new_err(format!("{}: {e}", dir.display())))?;
+    Ok(list.into_iter().map(|(_, p)| p).collect())
+}
+
+/// The folder holding `towns/`, `weathers/` and `suites/`.
+#[pyfunction]
+fn data_root() -> PathBuf {
+    sim::assets::data_root()
+}
+
+/// The (start, goal) pairs of pose list `task` of `town` in suite `suite`
+/// (`nocrash`, `corl2017` or a path).
+#[pyfunction]
+fn poses(suite: &str, town: &str, task: &str) -> PyResult<Vec<(usize, usize)>> {
+    let lists = sim::suite::PoseLists::load(&sim::assets::suite_path(suite)).map_err(bad)?;
+    let tasks = lists
+        .poses
+        .get(town)
+        .ok_or_else(|| bad(format!("suite {suite}: no town {town}")))?;
+    tasks.get(task).cloned().ok_or_else(|| {
+        let names: Vec<&str> = tasks.keys().map(|s| s.as_str()).collect();
+        bad(format!(
+            "suite {suite}, {town}: no pose list {task} ({})",
+            names.join(", ")
+        ))
+    })
+}
+
+/// The module.
+#[pymodule]
+fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<Simulator>()?;
+    m.add_class::<EpisodeFile>()?;
+    m.add_function(wrap_pyfunction!(episode_files, m)?)?;
+    m.add_function(wrap_pyfunction!(data_root, m)?)?;
+    m.add_function(wrap_pyfunction!(poses, m)?)?;
+    Ok(())
+}
