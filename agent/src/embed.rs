@@ -140,6 +140,15 @@ pub fn cached(
     {
         return Ok(e);
     }
+    // One writer per cache: a second process computing the same one is
+    // refused (naming the first) rather than racing it; readers of a
+    // finished cache take no lock.
+    let _lock = sim::lock::OutputLock::file(&path, "agent embed")?;
+    if path.exists()
+        && let Some(e) = read_cache(&path, ds.len())?
+    {
+        return Ok(e);
+    }
     let e = compute(&model, ds, config.batch, device, progress)?;
     checkpoint::save_tensors(&path, &[("p", &e.p), ("m", &e.m), ("i", &e.i)])?;
     Ok(e)

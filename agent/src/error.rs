@@ -153,6 +153,17 @@ pub enum CheckpointError {
         /// What is wrong.
         reason: String,
     },
+    /// A training setting out of range, given on the command line (or by
+    /// the profile) rather than in a file: named by its flag.
+    #[error("{run}: the setting {field} (--{flag}) {reason}", flag = .field.replace('_', "-"))]
+    BadSetting {
+        /// The run directory it was meant for.
+        run: PathBuf,
+        /// The setting (a `config.ron` field).
+        field: String,
+        /// What is wrong.
+        reason: String,
+    },
     /// A run resumed with other settings.
     #[error(
         "{path}: this run was started with other settings; use another --out or the same settings"
@@ -233,6 +244,12 @@ mod tests {
             CheckpointError::MissingTensor {
                 path: p(),
                 name: "i".into(),
+            }
+            .into(),
+            CheckpointError::BadSetting {
+                run: p(),
+                field: "val_every".into(),
+                reason: "must be at least 1".into(),
             }
             .into(),
             Error::Diverged {

@@ -5,7 +5,7 @@ mod common;
 
 use agent::data::Dataset;
 use agent::policy::{Policy, post_process};
-use agent::train::{self, NetKind, Options, Pick, RunDir, metrics};
+use agent::train::{self, NetKind, Options, Pick};
 use common::{one_thread, tiny_config};
 use sim::collect::{CollectConfig, Split, collect};
 use sim::driver::Driver;
@@ -43,14 +43,7 @@ fn a_tiny_squeeze_network_learns_on_collected_frames_and_drives() {
         stop_after: None,
     };
     train::train(&tc, &ds, None, None, &run, &opts).unwrap();
-    let losses: Vec<f64> = metrics::read(&RunDir(run.clone()).metrics())
-        .unwrap()
-        .iter()
-        .filter_map(|r| match r {
-            metrics::Record::Train { loss, .. } => Some(*loss),
-            _ => None,
-        })
-        .collect();
+    let losses = common::train_losses(&run);
     assert_eq!(losses.len(), 8);
     let first = losses[0];
     let last = (losses[6] + losses[7]) / 2.0;

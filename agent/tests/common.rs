@@ -41,3 +41,16 @@ pub fn tiny_config(net: NetKind, batch: usize, steps: u64) -> TrainConfig {
 pub fn one_thread() {
     tch::set_num_threads(1);
 }
+
+/// The training losses a run logged, in step order.
+pub fn train_losses(run: &std::path::Path) -> Vec<f64> {
+    use agent::train::{RunDir, metrics};
+    metrics::read(&RunDir(run.to_path_buf()).metrics())
+        .unwrap()
+        .iter()
+        .filter_map(|r| match r {
+            metrics::Record::Train { loss, .. } => Some(*loss),
+            _ => None,
+        })
+        .collect()
+}

@@ -94,10 +94,19 @@ fn the_mimic_network_trains_against_cached_squeeze_embeddings() {
         &opts(None),
     )
     .unwrap();
+    // While another process computes this cache, a second one is refused
+    // by name rather than racing it.
+    let cache = embed::cache_path(&sq, &ds, 4);
+    let held = sim::lock::OutputLock::file(&cache, "another agent embed").unwrap();
+    let refused = embed::cached(&sq, Pick::Stale, &ds, Device::Cpu, false).unwrap_err();
+    assert!(
+        refused.to_string().contains("another agent embed"),
+        "{refused}"
+    );
+    drop(held);
     let e = embed::cached(&sq, Pick::Stale, &ds, Device::Cpu, false).unwrap();
     assert_eq!(e.len(), ds.len());
     assert_eq!(e.p.size(), [ds.len() as i64, 512]);
-    let cache = embed::cache_path(&sq, &ds, 4);
     assert!(cache.exists(), "{}", cache.display());
     // Read back from the cache: the same numbers.
     let again = embed::cached(&sq, Pick::Stale, &ds, Device::Cpu, false).unwrap();
@@ -288,14 +297,7 @@ fn cilrs_trains_round_trips_and_is_its_own_network() {
     let mut cfg = tiny_config(NetKind::Cilrs, 8, 60);
     cfg.log_every = 10;
     train::train(&cfg, &ds, None, None, &run, &opts(None)).unwrap();
-    let losses: Vec<f64> = metrics::read(&RunDir(run.clone()).metrics())
-        .unwrap()
-        .iter()
-        .filter_map(|r| match r {
-            metrics::Record::Train { loss, .. } => Some(*loss),
-            _ => None,
-        })
-        .collect();
+    let losses = common::train_losses(&run);
     assert_eq!(losses.len(), 6);
     assert!(
         losses[5] < 0.8 * losses[0],

@@ -3,6 +3,8 @@
 - ``samdrive.DrivingEnv``: a Gymnasium environment (RGB and segmentation
   camera, speed, command, stop intentions; NoCrash's judge), registered as
   ``samdrive/NoCrash-Town01-v0`` and ``samdrive/NoCrash-Town02-v0``.
+- ``samdrive.VecDrivingEnv``: several of them stepped at once in Rust
+  threads (a Gymnasium ``VectorEnv``).
 - ``samdrive.Dataset``: the collector's episode files (``sim collect``) as
   numpy arrays, with a ``torch.utils.data.Dataset`` adapter.
 - ``samdrive.expert_policy``: the rule-based expert, as a policy of an env.
@@ -10,8 +12,9 @@
 
 from .env import DrivingEnv, expert_policy
 from .dataset import Dataset
+from .vector import VecDrivingEnv
 
-__all__ = ["DrivingEnv", "Dataset", "expert_policy"]
+__all__ = ["DrivingEnv", "VecDrivingEnv", "Dataset", "expert_policy"]
 
 
 def _register():

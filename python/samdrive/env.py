@@ -123,10 +123,19 @@ class DrivingEnv(gym.Env):
         return self._obs(raw), self._info(raw)
 
     def step(self, action):
+        a = self._action(action)
+        return self._after_step(self._sim.step(*a))
+
+    def _action(self, action):
+        """The action as three floats (after checking an episode runs)."""
         if self._last is None:
             raise RuntimeError("call reset() before step()")
         a = np.asarray(action, dtype=np.float64).reshape(3)
-        end = self._sim.step(float(a[0]), float(a[1]), float(a[2]))
+        return float(a[0]), float(a[1]), float(a[2])
+
+    def _after_step(self, end):
+        """Observation, reward, flags and info once the simulator stepped
+        (here or, for several envs at once, in ``samdrive.VecDrivingEnv``)."""
         raw = self._raw()
         if end is not None:
             raw["end"] = end

@@ -8,6 +8,8 @@
 //!   rules as the `bench` binary (`sim::judge`).
 //! - [`EpisodeFile`]: one of the collector's episode files, frame by frame
 //!   (`sim::dataset::EpisodeReader`).
+//! - [`step_many`]: several simulators stepped at once on threads, for the
+//!   vectorised environment.
 //!
 //! Images cross as `bytes` (row-major, 88 × 200 × 3 and 88 × 200); the
 //! Python layer makes numpy arrays of them without a copy. Every failure
@@ -61,6 +63,32 @@ struct Simulator {
 }
 
 impl Simulator {
+    /// One frame of [`Simulator::step`], with plain errors, so that
+    /// [`step_many`] can run it on another thread.
+    fn step_frame(
+        &mut self,
+        (steer, throttle, brake): (f64, f64, f64),
+    ) -> Result<Option<String>, String> {
+        let live = self.live.as_mut().ok_or("no episode: call reset() first")?;
+        if live.end.is_some() {
+            return Err("the episode has ended: call reset() for the next one".into());
+        }
+        let control = Control {
+            steer,
+            throttle,
+            brake,
+        }
+        .clamped();
+        live.ep.step(control);
+        let world = live.ep.world();
+        live.end = live
+            .judge
+            .frame(&world.scenario().town, world.measurements());
+        let end = live.end.map(end_name);
+        self.render().map_err(|e| e.to_string())?;
+        Ok(end)
+    }
+
     fn town(&mut self, name: &str) -> PyResult<Arc<Town>> {
         if let Some(t) = self.towns.get(name) {
             return Ok(t.clone());
@@ -211,29 +239,8 @@ impl Simulator {
     /// "collision_vehicle", "collision_pedestrian", "collision_other"), or
     /// None while it goes on.
     fn step(&mut self, steer: f64, throttle: f64, brake: f64) -> PyResult<Option<String>> {
-        let live = self
-            .live
-            .as_mut()
-            .ok_or_else(|| PyRuntimeError::new_err("no episode: call reset() first"))?;
-        if live.end.is_some() {
-            return Err(PyRuntimeError::new_err(
-                "the episode has ended: call reset() for the next one",
-            ));
-        }
-        let control = Control {
-            steer,
-            throttle,
-            brake,
-        }
-        .clamped();
-        live.ep.step(control);
-        let world = live.ep.world();
-        live.end = live
-            .judge
-            .frame(&world.scenario().town, world.measurements());
-        let end = live.end.map(end_name);
-        self.render()?;
-        Ok(end)
+        self.step_frame((steer, throttle, brake))
+            .map_err(PyRuntimeError::new_err)
     }
 
     /// What a driver sees now: `rgb` and `segmentation` (bytes, or None
@@ -367,6 +374,47 @@ impl EpisodeFile {
     }
 }
 
+/// Steps each simulator of `sims` one frame with its action, all at once
+/// on as many threads, without the GIL: the native half of
+/// `samdrive.VecDrivingEnv` (each simulator owns its world and camera, so
+/// the results are those of stepping them one by one).
+#[pyfunction]
+fn step_many(
+    py: Python<'_>,
+    mut sims: Vec<PyRefMut<'_, Simulator>>,
+    actions: Vec<(f64, f64, f64)>,
+) -> PyResult<Vec<Option<String>>> {
+    if sims.len() != actions.len() {
+        return Err(bad(format!(
+            "{} simulators but {} actions",
+            sims.len(),
+            actions.len()
+        )));
+    }
+    let mut refs: Vec<&mut Simulator> = sims.iter_mut().map(|s| &mut **s).collect();
+    let results: Vec<Result<Option<String>, String>> = py.detach(|| {
+        std::thread::scope(|scope| {
+            let handles: Vec<_> = refs
+                .iter_mut()
+                .zip(&actions)
+                .map(|(sim, &a)| scope.spawn(move || sim.step_frame(a)))
+                .collect();
+            handles
+                .into_iter()
+                .map(|h| {
+                    h.join()
+                        .unwrap_or_else(|_| Err("a simulator thread panicked".into()))
+                })
+                .collect()
+        })
+    });
+    results
+        .into_iter()
+        .enumerate()
+        .map(|(i, r)| r.map_err(|e| PyRuntimeError::new_err(format!("simulator {i}: {e}"))))
+        .collect()
+}
+
 /// The episode files of the collection in `dir`, in episode order.
 #[pyfunction]
 fn episode_files(dir: PathBuf) -> PyResult<Vec<PathBuf>> {
@@ -404,6 +452,7 @@ fn poses(suite: &str, town: &str, task: &str) -> PyResult<Vec<(usize, usize)>> {
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Simulator>()?;
     m.add_class::<EpisodeFile>()?;
+    m.add_function(wrap_pyfunction!(step_many, m)?)?;
     m.add_function(wrap_pyfunction!(episode_files, m)?)?;
     m.add_function(wrap_pyfunction!(data_root, m)?)?;
     m.add_function(wrap_pyfunction!(poses, m)?)?;

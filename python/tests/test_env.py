@@ -74,3 +74,29 @@ def test_bad_arguments_raise_clear_exceptions():
         samdrive.DrivingEnv().step([0.0, 0.0, 0.0])
     with pytest.raises(ValueError, match="render_mode"):
         samdrive.DrivingEnv(render_mode="human")
+
+
+def test_the_native_vector_env_steps_each_env_as_it_steps_alone():
+    n, steps = 2, 25
+    rng = np.random.default_rng(5)
+    actions = rng.uniform([-0.2, 0.3, 0.0], [0.2, 0.9, 0.05], size=(steps, n, 3)).astype(np.float32)
+    vec = samdrive.VecDrivingEnv(n, town="Town01", task="regular")
+    assert vec.observation_space["rgb"].shape == (n, 88, 200, 3)
+    obs, _ = vec.reset(seed=11)
+    batched = [obs]
+    for t in range(steps):
+        obs, reward, term, trunc, info = vec.step(actions[t])
+        assert reward.shape == (n,) and term.dtype == bool
+        batched.append(obs)
+    for i in range(n):
+        env = samdrive.DrivingEnv(town="Town01", task="regular")
+        o, _ = env.reset(seed=11 + i)
+        alone = [o]
+        for t in range(steps):
+            o, *_ = env.step(actions[t, i])
+            alone.append(o)
+        for t in range(steps + 1):
+            for k in alone[t]:
+                assert np.array_equal(np.asarray(batched[t][k])[i], alone[t][k]), (i, t, k)
+    with pytest.raises(ValueError, match="num_envs"):
+        samdrive.VecDrivingEnv(0)

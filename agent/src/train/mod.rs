@@ -257,11 +257,10 @@ fn check_inputs(
     let path = out.to_path_buf();
     config
         .check()
-        .map_err(|(field, why)| CheckpointError::BadConfig {
-            path: path.join("config.ron"),
-            line: 1,
-            column: 1,
-            reason: format!("{field}: {why}"),
+        .map_err(|(field, why)| CheckpointError::BadSetting {
+            run: path.clone(),
+            field: field.to_string(),
+            reason: why,
         })?;
     match (config.net.mimics(), mimic) {
         (true, None) => return Err(DataError::NeedsEmbeddings { path }.into()),
