@@ -137,28 +137,13 @@ pub fn plot(records: &[Record], title: &str) -> image::RgbaImage {
     let px = |s: f64| l + (s / x_max) as f32 * (r - l);
     let py = |v: f64| b - ((v.log10() - lo) / (hi - lo)) as f32 * (b - t);
     draw_labels(&mut pm, black, (l, r, t, b), x_max, (lo, hi), &py);
-    let curves = [
-        (
-            train.as_slice(),
-            Color::from_rgba8(60, 100, 180, 255),
-            "train",
-        ),
-        (
-            control.as_slice(),
-            Color::from_rgba8(150, 170, 210, 255),
-            "control",
-        ),
-        (
-            mimic.as_slice(),
-            Color::from_rgba8(60, 150, 80, 255),
-            "mimic",
-        ),
-        (
-            val.as_slice(),
-            Color::from_rgba8(220, 120, 40, 255),
-            "validation",
-        ),
-    ];
+    let curves: [Curve; 4] = [
+        (train.as_slice(), [60, 100, 180], "train"),
+        (control.as_slice(), [150, 170, 210], "control"),
+        (mimic.as_slice(), [60, 150, 80], "mimic"),
+        (val.as_slice(), [220, 120, 40], "validation"),
+    ]
+    .map(|(pts, [r, g, b], name)| (pts, Color::from_rgba8(r, g, b, 255), name));
     draw_curves(&mut pm, &mut paint, curves, (l, r, t, b), &px, &py);
     image::RgbaImage::from_raw(w, h, pm.take()).expect("sizes match")
 }

@@ -33,42 +33,28 @@ enum Piece {
 impl Piece {
     /// The same piece travelled the other way: a road's backward lane runs
     /// its centre line in reverse.
-    fn reversed(self) -> Self {
-        match self {
-            Piece::Line(a, b) => Piece::Line(b, a),
-            Piece::Arc {
-                centre,
-                radius,
-                start,
-                sweep,
-            } => Piece::Arc {
-                centre,
-                radius,
-                start: start + sweep,
-                sweep: -sweep,
-            },
+    fn reversed(mut self) -> Self {
+        match &mut self {
+            Piece::Line(a, b) => std::mem::swap(a, b),
+            Piece::Arc { start, sweep, .. } => {
+                *start += *sweep;
+                *sweep = -*sweep;
+            }
         }
+        self
     }
 
     /// The piece shifted `o` metres to the right of its travel direction.
-    fn offset_right(self, o: f64) -> Self {
-        match self {
+    fn offset_right(mut self, o: f64) -> Self {
+        match &mut self {
             Piece::Line(a, b) => {
-                let n = right_of((b - a).normalize()) * o;
-                Piece::Line(a + n, b + n)
+                let n = right_of((*b - *a).normalize()) * o;
+                *a += n;
+                *b += n;
             }
-            Piece::Arc {
-                centre,
-                radius,
-                start,
-                sweep,
-            } => Piece::Arc {
-                centre,
-                radius: radius + o * sweep.signum(),
-                start,
-                sweep,
-            },
+            Piece::Arc { radius, sweep, .. } => *radius += o * sweep.signum(),
         }
+        self
     }
 }
 
