@@ -155,7 +155,7 @@ pub enum CheckpointError {
     },
     /// A training setting out of range, given on the command line (or by
     /// the profile) rather than in a file: named by its flag.
-    #[error("{run}: the setting {field} (--{flag}) {reason}", flag = .field.replace('_', "-"))]
+    #[error("{run}: the setting {field} ({source_of}) {reason}", source_of = setting_source(.field))]
     BadSetting {
         /// The run directory it was meant for.
         run: PathBuf,
@@ -212,6 +212,25 @@ pub enum CheckpointError {
         /// What is wrong with it.
         what: String,
     },
+}
+
+/// Where a training setting comes from: its `agent train` flag, or the
+/// profile for those without one.
+fn setting_source(field: &str) -> String {
+    const FLAGS: [&str; 7] = [
+        "batch",
+        "hours",
+        "max_steps",
+        "val_every",
+        "checkpoint_every",
+        "seed",
+        "precision",
+    ];
+    if FLAGS.contains(&field) {
+        format!("--{}", field.replace('_', "-"))
+    } else {
+        "set by --profile".into()
+    }
 }
 
 #[cfg(test)]

@@ -8,7 +8,9 @@ gives a ``torch.utils.data.Dataset`` of the same frames as tensors.
 """
 
 import bisect
+import collections
 import json
+import os
 
 import numpy as np
 
@@ -17,8 +19,17 @@ from . import _native
 H, W = 88, 200
 
 
+# Episode files kept open at once per process (the rest are reopened when
+# needed), so a large collection does not run out of file descriptors.
+OPEN_FILES = 16
+
+
 class Dataset:
-    """Random access to every frame of a collection directory."""
+    """Random access to every frame of a collection directory.
+
+    Files are opened lazily and per process: a ``torch`` DataLoader's
+    workers (forked or spawned) each open their own, so no two processes
+    share a file position, and the object pickles without them."""
 
     def __init__(self, directory):
         self.directory = str(directory)
@@ -26,19 +37,32 @@ class Dataset:
         if not paths:
             raise FileNotFoundError(f"{self.directory}: no episode files (sim collect writes them)")
         self._paths = [str(p) for p in paths]
-        self._files = {}
+        self._files = collections.OrderedDict()
+        self._pid = os.getpid()
         self._starts = []
         n = 0
         for p in self._paths:
             self._starts.append(n)
-            n += len(self._file(p))
+            n += len(_native.EpisodeFile(p))
         self._len = n
 
+    def __getstate__(self):
+        state = dict(self.__dict__)
+        state["_files"] = collections.OrderedDict()
+        return state
+
     def _file(self, path):
+        if self._pid != os.getpid():
+            self._files = collections.OrderedDict()
+            self._pid = os.getpid()
         f = self._files.get(path)
         if f is None:
             f = _native.EpisodeFile(path)
             self._files[path] = f
+            while len(self._files) > OPEN_FILES:
+                self._files.popitem(last=False)
+        else:
+            self._files.move_to_end(path)
         return f
 
     def __len__(self):

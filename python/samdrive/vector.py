@@ -52,16 +52,20 @@ class VecDrivingEnv(VectorEnv):
     def step(self, actions):
         actions = np.asarray(actions, dtype=np.float64).reshape(self.num_envs, 3)
         live = [i for i in range(self.num_envs) if not self._autoreset[i]]
-        ends = _native.step_many(
+        results = _native.step_many(
             [self.envs[i]._sim for i in live],
             [self.envs[i]._action(actions[i]) for i in live],
         )
-        end_of = dict(zip(live, ends))
+        end_of = {i: end for i, (end, _) in zip(live, results)}
+        failed = [(i, err) for i, (_, err) in zip(live, results) if err is not None]
         obs, infos = [], {}
         rewards = np.zeros(self.num_envs)
         terminated = np.zeros(self.num_envs, dtype=bool)
         truncated = np.zeros(self.num_envs, dtype=bool)
+        bad = dict(failed)
         for i, env in enumerate(self.envs):
+            if i in bad:
+                continue
             if self._autoreset[i]:
                 o, info = env.reset()
             else:
@@ -69,6 +73,11 @@ class VecDrivingEnv(VectorEnv):
             obs.append(o)
             infos = self._add_info(infos, info, i)
         self._autoreset = terminated | truncated
+        if bad:
+            # The others' steps are kept (their state and autoreset flags are
+            # current); the failed ones are where they were.
+            i, err = failed[0]
+            raise RuntimeError(f"sub-environment {i}: {err}")
         return self._batch(obs), rewards, terminated, truncated, infos
 
     def _batch(self, obs):

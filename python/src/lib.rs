@@ -42,6 +42,9 @@ struct Live {
     ep: Episode,
     judge: Judge,
     town: Arc<Town>,
+    /// The name or path the town was asked by: the key of both the town
+    /// and the prepared-scene caches (two files may share a town name).
+    key: String,
     weather: u8,
     route_m: f64,
     timeout_s: f64,
@@ -120,7 +123,7 @@ impl Simulator {
         if !self.camera {
             return Ok(());
         }
-        let name = live.town.name().to_string();
+        let name = live.key.clone();
         if !self.scenes.contains_key(&name) {
             if self.renderer.is_none() {
                 self.renderer =
@@ -224,6 +227,7 @@ impl Simulator {
             ep,
             judge,
             town: t,
+            key: town.to_string(),
             weather,
             route_m,
             timeout_s,
@@ -377,13 +381,16 @@ impl EpisodeFile {
 /// Steps each simulator of `sims` one frame with its action, all at once
 /// on as many threads, without the GIL: the native half of
 /// `samdrive.VecDrivingEnv` (each simulator owns its world and camera, so
-/// the results are those of stepping them one by one).
+/// the results are those of stepping them one by one). One result per
+/// simulator — `(end, None)` or `(None, error)` — so that a failure of one
+/// does not hide what the others did.
 #[pyfunction]
+#[allow(clippy::type_complexity)]
 fn step_many(
     py: Python<'_>,
     mut sims: Vec<PyRefMut<'_, Simulator>>,
     actions: Vec<(f64, f64, f64)>,
-) -> PyResult<Vec<Option<String>>> {
+) -> PyResult<Vec<(Option<String>, Option<String>)>> {
     if sims.len() != actions.len() {
         return Err(bad(format!(
             "{} simulators but {} actions",
@@ -408,11 +415,13 @@ fn step_many(
                 .collect()
         })
     });
-    results
+    Ok(results
         .into_iter()
-        .enumerate()
-        .map(|(i, r)| r.map_err(|e| PyRuntimeError::new_err(format!("simulator {i}: {e}"))))
-        .collect()
+        .map(|r| match r {
+            Ok(end) => (end, None),
+            Err(e) => (None, Some(e)),
+        })
+        .collect())
 }
 
 /// The episode files of the collection in `dir`, in episode order.

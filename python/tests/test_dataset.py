@@ -41,3 +41,22 @@ def test_torch_adapter_gives_tensors(collection):
     batch = next(iter(loader))
     assert batch["rgb"].shape == (4, 3, 88, 200)
     assert float(batch["rgb"].max()) <= 1.0
+
+
+def test_it_pickles_and_reads_the_same_frames_in_worker_processes(collection):
+    import multiprocessing
+    import pickle
+
+    out, _ = collection
+    ds = samdrive.Dataset(out)
+    _ = ds[0]
+    again = pickle.loads(pickle.dumps(ds))
+    assert np.array_equal(again[len(ds) - 1]["rgb"], ds[len(ds) - 1]["rgb"])
+    with multiprocessing.get_context("fork").Pool(2) as pool:
+        speeds = pool.map(_speed_of, [(ds, i) for i in range(len(ds))])
+    assert speeds == [float(ds[i]["speed"]) for i in range(len(ds))]
+
+
+def _speed_of(args):
+    ds, i = args
+    return float(ds[i]["speed"])
