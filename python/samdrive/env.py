@@ -71,6 +71,7 @@ class DrivingEnv(gym.Env):
         self._privileged = privileged
         self._reward = reward_fn or default_reward
         self._last = None
+        self._pose_cache = {}
         obs = {
             "speed": spaces.Box(0.0, 50.0, (1,), np.float32),
             "command": spaces.Discrete(len(COMMANDS)),
@@ -101,7 +102,7 @@ class DrivingEnv(gym.Env):
         if "start" in o:
             start, goal = int(o["start"]), int(o["goal"])
         else:
-            pairs = _native.poses("nocrash", town, "navigation")
+            pairs = self._routes(town)
             k = o.get("route")
             if k is None:
                 k = int(self.np_random.integers(len(pairs)))
@@ -121,6 +122,13 @@ class DrivingEnv(gym.Env):
         raw = self._raw()
         self._last = raw
         return self._obs(raw), self._info(raw)
+
+    def _routes(self, town):
+        """The town's NoCrash (start, goal) pairs, read from the suite file
+        once per town."""
+        if town not in self._pose_cache:
+            self._pose_cache[town] = _native.poses("nocrash", town, "navigation")
+        return self._pose_cache[town]
 
     def step(self, action):
         a = self._action(action)

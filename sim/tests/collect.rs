@@ -1,7 +1,7 @@
 //! The collector and the dataset tools, run as a user runs them: collect,
 //! verify, stats, export, a damaged file, and a collection killed mid-way.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use sim::dataset::{self, EpisodeReader, stats};
@@ -165,22 +165,35 @@ fn a_truncated_episode_fails_verify_with_its_name_and_place() {
     );
 }
 
-#[test]
-fn a_killed_collection_resumes_to_the_same_dataset() {
-    let tmp = tempfile::tempdir().unwrap();
-    let whole = tmp.path().join("whole");
-    let killed = tmp.path().join("killed");
-    let (ok, _, err) = sim(&collect_args(whole.to_str().unwrap(), "0.03"));
-    assert!(ok, "{err}");
-
-    // Kill the second collection once it has written its first episode.
-    let mut child = Command::new(env!("CARGO_BIN_EXE_sim"))
-        .args(collect_args(killed.to_str().unwrap(), "0.03"))
+/// `sim ARGS` started in the background, quiet, for a test to kill or
+/// overlap.
+fn spawn_sim(args: &[&str]) -> std::process::Child {
+    Command::new(env!("CARGO_BIN_EXE_sim"))
+        .args(args)
         .env("LP_NUM_THREADS", "1")
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::null())
         .spawn()
-        .unwrap();
+        .unwrap()
+}
+
+/// A temporary directory with a whole reference collection of `hours` in
+/// `whole`, and the path `other` for the run a test interrupts.
+fn with_reference(hours: &str, other: &str) -> (tempfile::TempDir, PathBuf, PathBuf) {
+    let tmp = tempfile::tempdir().unwrap();
+    let whole = tmp.path().join("whole");
+    let (ok, _, err) = sim(&collect_args(whole.to_str().unwrap(), hours));
+    assert!(ok, "{err}");
+    let other = tmp.path().join(other);
+    (tmp, whole, other)
+}
+
+#[test]
+fn a_killed_collection_resumes_to_the_same_dataset() {
+    let (_tmp, whole, killed) = with_reference("0.03", "killed");
+
+    // Kill the second collection once it has written its first episode.
+    let mut child = spawn_sim(&collect_args(killed.to_str().unwrap(), "0.03"));
     let started = std::time::Instant::now();
     loop {
         let written = killed.exists() && !dataset::episodes(&killed).unwrap().is_empty();
@@ -248,11 +261,7 @@ fn sim_with_file_limit(kb: u64, args: &[&str]) -> (bool, String) {
 
 #[test]
 fn a_collection_that_cannot_write_stops_naming_the_file_and_resumes_to_the_same_dataset() {
-    let tmp = tempfile::tempdir().unwrap();
-    let whole = tmp.path().join("whole");
-    let full = tmp.path().join("full");
-    let (ok, _, err) = sim(&collect_args(whole.to_str().unwrap(), "0.01"));
-    assert!(ok, "{err}");
+    let (_tmp, whole, full) = with_reference("0.01", "full");
     // 256 KiB: the settings file fits, the first episode does not.
     let (ok, err) = sim_with_file_limit(256, &collect_args(full.to_str().unwrap(), "0.01"));
     assert!(!ok, "it must fail");
@@ -280,13 +289,7 @@ fn a_second_collection_into_the_same_directory_is_refused_while_the_first_runs()
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("d");
     let args = collect_args(out.to_str().unwrap(), "0.2");
-    let mut first = Command::new(env!("CARGO_BIN_EXE_sim"))
-        .args(&args)
-        .env("LP_NUM_THREADS", "1")
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::null())
-        .spawn()
-        .unwrap();
+    let mut first = spawn_sim(&args);
     // The first holds the lock once it has written its settings.
     let started = std::time::Instant::now();
     while !out.join("collection.ron").exists() && started.elapsed().as_secs() < 120 {
