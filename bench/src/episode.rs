@@ -73,13 +73,8 @@ impl Running {
         let ep = Episode::new(scenario, spec.goal).map_err(|e| {
             RunError::Setup(format!("{} {}→{}: {e}", town.name(), spec.start, spec.goal))
         })?;
-        let b = &suite.benchmark;
         let route_m = ep.route().length();
-        let rules = Rules {
-            success_m: b.success_distance_m,
-            timeout_s: b.timeout.seconds(route_m),
-            collisions_end: b.collisions_end_episode,
-        };
+        let rules = Rules::of(&suite.benchmark, route_m);
         Ok(Self {
             spec: spec.clone(),
             ep,

@@ -4,7 +4,7 @@ One episode is one NoCrash-style route: the car starts at a spawn point,
 follows the planner's commands to a goal, and the benchmark's judge decides
 each frame whether the episode has ended — ``terminated`` on arrival or on
 a collision (NoCrash ends episodes at the first collision), ``truncated``
-at the timeout (720 s per km of route + 20 s). Frames are 0.1 s.
+at the timeout — all by the rules of `suites/nocrash.ron`. Frames are 0.1 s.
 """
 
 import json
@@ -19,12 +19,6 @@ H, W = 88, 200
 # CARLA's command codes, in observation order: follow, left, right,
 # straight, goal.
 COMMANDS = (2, 3, 4, 5, 0)
-# NoCrash's traffic per task and town (vehicles, pedestrians), as in
-# suites/nocrash.ron.
-TRAFFIC = {
-    "Town01": {"empty": (0, 0), "regular": (20, 50), "dense": (100, 250)},
-    "Town02": {"empty": (0, 0), "regular": (15, 50), "dense": (70, 150)},
-}
 
 
 def default_reward(before, after):
@@ -109,9 +103,9 @@ class DrivingEnv(gym.Env):
             if not 0 <= int(k) < len(pairs):
                 raise ValueError(f"route {k}: {town} has NoCrash routes 0..{len(pairs) - 1}")
             start, goal = pairs[int(k)]
-        traffic = TRAFFIC.get(town, {}).get(task)
-        if traffic is None and (o["vehicles"] is None or o["pedestrians"] is None):
-            raise ValueError(f"task {task!r}: give vehicles and pedestrians for town {town!r}")
+        if o["vehicles"] is None or o["pedestrians"] is None:
+            # NoCrash's traffic for the task in this town (suites/nocrash.ron).
+            traffic = _native.traffic("nocrash", town, task)
         vehicles = traffic[0] if o["vehicles"] is None else int(o["vehicles"])
         pedestrians = traffic[1] if o["pedestrians"] is None else int(o["pedestrians"])
         world_seed = o.get("seed")

@@ -29,6 +29,7 @@ use sim::episode::Episode;
 use sim::expert::Expert;
 use sim::judge::{End, Judge, Rules};
 use sim::render::{CameraImage, Renderer, TownScene};
+use sim::suite::Suite;
 use sim::weather::Weather;
 use sim::world::{Control, Scenario};
 
@@ -62,6 +63,7 @@ struct Simulator {
     renderer: Option<Renderer>,
     scenes: BTreeMap<String, TownScene>,
     camera: bool,
+    nocrash: Option<Suite>,
     live: Option<Live>,
 }
 
@@ -107,6 +109,14 @@ impl Simulator {
             slot.insert(Weather::load_id(&dir, id).map_err(bad)?);
         }
         Ok(())
+    }
+
+    /// The NoCrash suite, read once: the rules episodes are judged by.
+    fn nocrash(&mut self) -> PyResult<&Suite> {
+        if self.nocrash.is_none() {
+            self.nocrash = Some(Suite::named("nocrash").map_err(bad)?);
+        }
+        Ok(self.nocrash.as_ref().expect("just read"))
     }
 
     fn live(&self) -> PyResult<&Live> {
@@ -160,17 +170,19 @@ impl Simulator {
             renderer: None,
             scenes: BTreeMap::new(),
             camera,
+            nocrash: None,
             live: None,
         }
     }
 
     /// Starts an episode in `town` under CARLA weather `weather` from
     /// spawn point `start` to spawn point `goal`, with that much traffic,
-    /// seeded by `seed`. Timeout: NoCrash's (720 s per km of route + 20 s)
-    /// unless `timeout_s` is given; arrival within `success_m` of the goal;
-    /// a collision ends it when `collisions_end`.
+    /// seeded by `seed`, judged by the NoCrash suite's rules
+    /// (`suites/nocrash.ron`: its timeout for the route's length, its
+    /// arrival distance, collisions end the episode) unless `timeout_s`,
+    /// `success_m` or `collisions_end` say otherwise.
     #[pyo3(signature = (town, weather, start, goal, vehicles = 0, pedestrians = 0, seed = 0,
-        timeout_s = None, success_m = 2.0, collisions_end = true))]
+        timeout_s = None, success_m = None, collisions_end = None))]
     #[allow(clippy::too_many_arguments)]
     fn reset(
         &mut self,
@@ -182,8 +194,8 @@ impl Simulator {
         pedestrians: usize,
         seed: u64,
         timeout_s: Option<f64>,
-        success_m: f64,
-        collisions_end: bool,
+        success_m: Option<f64>,
+        collisions_end: Option<bool>,
     ) -> PyResult<()> {
         let t = self.town(town)?;
         self.weather(weather)?;
@@ -197,9 +209,6 @@ impl Simulator {
                 )));
             }
         }
-        if !(success_m.is_finite() && success_m > 0.0) {
-            return Err(bad(format!("success_m {success_m}: must be positive")));
-        }
         let scenario = Scenario {
             town: t.clone(),
             weather,
@@ -211,15 +220,19 @@ impl Simulator {
         let ep =
             Episode::new(scenario, goal).map_err(|e| bad(format!("{town} {start}→{goal}: {e}")))?;
         let route_m = ep.route().length();
-        let timeout_s = timeout_s.unwrap_or(route_m / 1000.0 * 720.0 + 20.0);
-        if !(timeout_s.is_finite() && timeout_s > 0.0) {
-            return Err(bad(format!("timeout_s {timeout_s}: must be positive")));
+        let mut rules = Rules::of(&self.nocrash()?.benchmark, route_m);
+        rules.timeout_s = timeout_s.unwrap_or(rules.timeout_s);
+        rules.success_m = success_m.unwrap_or(rules.success_m);
+        rules.collisions_end = collisions_end.unwrap_or(rules.collisions_end);
+        for (what, v) in [
+            ("timeout_s", rules.timeout_s),
+            ("success_m", rules.success_m),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(bad(format!("{what} {v}: must be positive")));
+            }
         }
-        let rules = Rules {
-            success_m,
-            timeout_s,
-            collisions_end,
-        };
+        let timeout_s = rules.timeout_s;
         let mut expert = Expert::default();
         expert.reset(ep.info());
         let judge = Judge::new(rules, spawns[goal].pos);
@@ -456,6 +469,30 @@ fn poses(suite: &str, town: &str, task: &str) -> PyResult<Vec<(usize, usize)>> {
     })
 }
 
+/// The (vehicles, pedestrians) of task `task` (case aside: `empty`,
+/// `regular`, `dense` for NoCrash) in `town`, as suite `suite` sets them.
+#[pyfunction]
+fn traffic(suite: &str, town: &str, task: &str) -> PyResult<(usize, usize)> {
+    let s = Suite::named(suite).map_err(bad)?;
+    let tasks = &s.benchmark.tasks;
+    let t = tasks
+        .iter()
+        .find(|t| t.name.eq_ignore_ascii_case(task))
+        .ok_or_else(|| {
+            let names: Vec<&str> = tasks.iter().map(|t| t.name.as_str()).collect();
+            bad(format!(
+                "suite {suite}: no task {task} ({})",
+                names.join(", ")
+            ))
+        })?;
+    t.traffic.get(town).copied().ok_or_else(|| {
+        bad(format!(
+            "suite {suite}, task {}: no traffic for town {town}",
+            t.name
+        ))
+    })
+}
+
 /// The module.
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -465,5 +502,6 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(episode_files, m)?)?;
     m.add_function(wrap_pyfunction!(data_root, m)?)?;
     m.add_function(wrap_pyfunction!(poses, m)?)?;
+    m.add_function(wrap_pyfunction!(traffic, m)?)?;
     Ok(())
 }

@@ -67,6 +67,18 @@ pub struct Rules {
     pub collisions_end: bool,
 }
 
+impl Rules {
+    /// The rules `benchmark` sets for a route of `route_m` metres: its
+    /// arrival distance, its timeout for that length, its collision rule.
+    pub fn of(benchmark: &crate::suite::Benchmark, route_m: f64) -> Self {
+        Self {
+            success_m: benchmark.success_distance_m,
+            timeout_s: benchmark.timeout.seconds(route_m),
+            collisions_end: benchmark.collisions_end_episode,
+        }
+    }
+}
+
 /// Infraction counts of a finished episode.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Counts {
