@@ -8,12 +8,12 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use bench::driver_spec::DriverSpec;
 use bench::lockstep;
-use bench::published;
-use bench::record::{self, EpisodeKey, EpisodeRecord, EpisodeSpec, Results};
+use bench::record::{EpisodeKey, EpisodeRecord, EpisodeSpec, Results};
+use bench::report;
 use bench::runner::{self, Filter};
 use bench::shard::{self, Shard};
 use bench::suite::Suite;
-use bench::table::{self, Score};
+use bench::table::Score;
 use clap::{Args, Parser, Subcommand};
 
 /// Lockstep slots for network drivers unless `--batch` says otherwise.
@@ -134,29 +134,29 @@ fn main() -> Result<()> {
         .with_ansi(std::io::stderr().is_terminal())
         .init();
     match Cli::parse().cmd {
-        Cmd::Nocrash(a) => run_suite("nocrash", a, &[Score::NoCrash], &[]),
+        Cmd::Nocrash(a) => run_suite("nocrash", a, "nocrash"),
         Cmd::TrafficLight(mut a) => {
             if !a.traffic.is_empty() && a.traffic.iter().any(|t| !t.eq_ignore_ascii_case("empty")) {
                 bail!("the Traffic-light benchmark is NoCrash's Empty task only");
             }
             a.traffic = vec!["Empty".into()];
-            run_suite("nocrash", a, &[Score::TrafficLight], &["Empty"])
+            run_suite("nocrash", a, "traffic-light")
         }
-        Cmd::TrafficSchool(a) => {
-            run_suite("nocrash", a, &[Score::TrafficSchool, Score::NoCrash], &[])
-        }
-        Cmd::Corl2017(a) => run_suite("corl2017", a, &[Score::Success], &[]),
-        Cmd::Report { dir, out } => report(&dir, out.as_deref()),
+        Cmd::TrafficSchool(a) => run_suite("nocrash", a, "traffic-school"),
+        Cmd::Corl2017(a) => run_suite("corl2017", a, "corl2017"),
+        Cmd::Report { dir, out } => write_report(&dir, out.as_deref()),
     }
 }
 
-/// Runs one suite for one driver and files its tables: each step is a
-/// helper below, in the order their checks and messages must come.
-fn run_suite(name: &str, a: RunArgs, scores: &[Score], tasks: &[&str]) -> Result<()> {
+/// Runs one suite for one driver and files the tables of `command`
+/// (`nocrash`, `traffic-light`, …): each step is a helper below, in the
+/// order their checks and messages must come.
+fn run_suite(name: &str, a: RunArgs, command: &str) -> Result<()> {
+    let (scores, tasks) = report::scores_of(command);
     let job = prepare(name, &a)?;
     announce(&job);
     let (timings, wall) = run_episodes(&a, &job)?;
-    let recs = read_back(&job)?;
+    let recs = shard::read_planned(&job.dir, &job.wanted)?;
     report_speed(&job, &recs, timings, wall);
     write_tables(name, &job, &recs, scores, tasks)
 }
@@ -196,7 +196,7 @@ fn prepare(name: &str, a: &RunArgs) -> Result<Job> {
     let (wanted, specs) = plan_episodes(&suite, a)?;
     let (bf16, driver_name) = driver_name(a)?;
     let dir = a.results.join(name).join(&driver_name);
-    let results = open_results(&dir, a.shard)?;
+    let results = shard::open_results(&dir, a.shard)?;
     let todo = specs.iter().filter(|s| !results.has(&s.key)).count();
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let workers = a.workers.unwrap_or(cores);
@@ -259,20 +259,6 @@ fn driver_name(a: &RunArgs) -> Result<(bool, String)> {
         a.driver.name()
     };
     Ok((bf16, driver_name))
-}
-
-/// This run's results file (its shard's own), with what the other files
-/// in `dir` hold marked done, so that no episode is run twice.
-fn open_results(dir: &Path, part: Option<Shard>) -> Result<Results> {
-    let file = part.map_or_else(|| "episodes.jsonl".to_string(), |s| s.file_name());
-    let mut results = Results::open(&dir.join(&file))?;
-    // Episodes another shard (or an unsharded run) recorded are done too.
-    for other in shard::result_files(dir) {
-        if other != results.path() {
-            results.mark_done(record::read(&other)?.into_iter().map(|r| r.spec.key));
-        }
-    }
-    Ok(results)
 }
 
 /// Lockstep slots: networks batch unless told otherwise, the expert gains
@@ -386,19 +372,6 @@ fn run_each(
     Ok(())
 }
 
-/// Everything this driver has for the suite, every shard's file included,
-/// kept to the planned episodes: the tables cover the whole plan, not
-/// only what this run drove.
-fn read_back(job: &Job) -> Result<Vec<EpisodeRecord>> {
-    // Read back everything this driver has for the suite (every shard's
-    // file), keep the planned episodes.
-    let recs: Vec<EpisodeRecord> = shard::read_all(&job.dir)?
-        .into_iter()
-        .filter(|r| job.wanted.contains(&r.spec.key))
-        .collect();
-    Ok(recs)
-}
-
 /// Says on stderr how fast the episodes ran (when any did) and where a
 /// lockstep frame's time went, for tuning `--batch` and `--workers`.
 fn report_speed(job: &Job, recs: &[EpisodeRecord], timings: Option<lockstep::Timings>, wall: f64) {
@@ -435,136 +408,24 @@ fn write_tables(
     scores: &[Score],
     tasks: &[&str],
 ) -> Result<()> {
-    let runs = vec![(job.driver_name.clone(), recs.to_vec())];
-    let mut md = score_tables(job, &runs, scores, tasks)?;
-    if scores.contains(&Score::TrafficLight) {
-        md += &green_shares(&job.suite, recs, tasks);
-    }
-    md += &infractions(recs);
-    write(&job.dir.join(format!("{name}.md")), md.as_bytes())?;
+    let md = report::file_tables(
+        &job.dir,
+        name,
+        &job.suite,
+        &job.driver_name,
+        recs,
+        scores,
+        tasks,
+    )?;
     println!("{md}");
     Ok(())
 }
 
-/// One table per score, as markdown, each also written as CSV and JSON
-/// for scripts.
-fn score_tables(
-    job: &Job,
-    runs: &[(String, Vec<EpisodeRecord>)],
-    scores: &[Score],
-    tasks: &[&str],
-) -> Result<String> {
-    let mut md = String::new();
-    for &score in scores {
-        let t = table::table(&job.suite, score, tasks, runs);
-        md += &t.markdown(&[]);
-        md += "\n";
-        let stem = format!("{score:?}").to_lowercase();
-        write(&job.dir.join(format!("{stem}.csv")), t.csv().as_bytes())?;
-        write(
-            &job.dir.join(format!("{stem}.json")),
-            &serde_json::to_vec_pretty(&t)?,
-        )?;
-    }
-    Ok(md)
-}
-
-/// The share of light crossings made on green, per condition: CILRS's
-/// traffic-light success, which the paper's table compares against.
-fn green_shares(suite: &Suite, recs: &[EpisodeRecord], tasks: &[&str]) -> String {
-    let mut md = String::from(
-        "**Light crossings on green (CILRS's traffic-light success, %)**\n\n| condition | green share |\n|---|---:|\n",
-    );
-    for (c, v) in table::green_share(suite, recs, tasks) {
-        md += &format!(
-            "| {c} | {} |\n",
-            v.map_or("no crossing".into(), |v| format!("{v:.1}"))
-        );
-    }
-    md += "\n";
-    md
-}
-
-fn infractions(recs: &[EpisodeRecord]) -> String {
-    let km: f64 = recs.iter().map(|r| r.driven_km).sum();
-    let mut s = format!(
-        "**Km driven per infraction** ({km:.1} km in {} episodes)\n\n| infraction | count | km per |\n|---|---:|---:|\n",
-        recs.len()
-    );
-    for (name, per, n) in table::km_per_infraction(recs) {
-        s += &format!(
-            "| {name} | {n} | {} |\n",
-            if per.is_finite() {
-                format!("{per:.2}")
-            } else {
-                "–".into()
-            }
-        );
-    }
-    s
-}
-
-fn write(path: &Path, bytes: &[u8]) -> Result<()> {
-    sim::fsutil::write_atomic(path, bytes).with_context(|| format!("writing {}", path.display()))
-}
-
-fn report(dir: &Path, out: Option<&Path>) -> Result<()> {
-    let mut md = String::from("# Benchmark report\n\n");
-    let published = published::tables();
-    let mut any = false;
-    for (name, scores) in [
-        (
-            "nocrash",
-            vec![Score::NoCrash, Score::TrafficLight, Score::TrafficSchool],
-        ),
-        ("corl2017", vec![Score::Success]),
-    ] {
-        let suite_dir = dir.join(name);
-        let Ok(entries) = std::fs::read_dir(&suite_dir) else {
-            continue;
-        };
-        let mut runs = Vec::new();
-        let mut names: Vec<PathBuf> = entries.filter_map(|e| e.ok().map(|e| e.path())).collect();
-        names.sort();
-        for d in names {
-            if !shard::result_files(&d).is_empty() {
-                let recs = shard::read_all(&d)?;
-                runs.push((
-                    d.file_name()
-                        .unwrap_or_default()
-                        .to_string_lossy()
-                        .into_owned(),
-                    recs,
-                ));
-            }
-        }
-        if runs.is_empty() {
-            continue;
-        }
-        any = true;
-        let suite = Suite::named(name)?;
-        md += &format!("## {}\n\n", suite.name);
-        for score in scores {
-            let (tasks, extra): (&[&str], Vec<(String, Vec<String>)>) = match score {
-                Score::NoCrash => (&[], published::rows(&published.nocrash)),
-                Score::TrafficLight => (&["Empty"], published::rows(&published.traffic_light)),
-                Score::TrafficSchool => (&[], published::rows(&published.traffic_school)),
-                Score::Success => (&[], vec![]),
-            };
-            md += &table::table(&suite, score, tasks, &runs).markdown(&extra);
-            md += "\n";
-        }
-        for (driver, recs) in &runs {
-            md += &format!("_{driver}_ — ");
-            md += &infractions(recs);
-            md += "\n";
-        }
-    }
-    if !any {
-        bail!("{}: no results (run `bench nocrash` first)", dir.display());
-    }
+fn write_report(dir: &Path, out: Option<&Path>) -> Result<()> {
+    let md = report::report(dir)?;
     if let Some(o) = out {
-        write(o, md.as_bytes())?;
+        sim::fsutil::write_atomic(o, md.as_bytes())
+            .with_context(|| format!("writing {}", o.display()))?;
     }
     println!("{md}");
     Ok(())

@@ -8,13 +8,17 @@
 - ``samdrive.Dataset``: the collector's episode files (``sim collect``) as
   numpy arrays, with a ``torch.utils.data.Dataset`` adapter.
 - ``samdrive.expert_policy``: the rule-based expert, as a policy of an env.
+- ``samdrive.bench``: the benchmarks (NoCrash, Traffic-light,
+  Traffic-school, CoRL2017) for any Python policy, with ``bench``'s judge,
+  results files and tables (``samdrive.bench.run(policy)``).
 """
 
 from .env import DrivingEnv, expert_policy
 from .dataset import Dataset
 from .vector import VecDrivingEnv
+from . import bench
 
-__all__ = ["DrivingEnv", "VecDrivingEnv", "Dataset", "expert_policy"]
+__all__ = ["DrivingEnv", "VecDrivingEnv", "Dataset", "expert_policy", "bench"]
 
 
 def _register():

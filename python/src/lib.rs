@@ -10,10 +10,14 @@
 //!   (`sim::dataset::EpisodeReader`).
 //! - [`step_many`]: several simulators stepped at once on threads, for the
 //!   vectorised environment.
+//! - [`bench::run_suite`]: a benchmark suite driven by a Python policy,
+//!   through `bench`'s own runner, judge, results files and tables.
 //!
 //! Images cross as `bytes` (row-major, 88 × 200 × 3 and 88 × 200); the
 //! Python layer makes numpy arrays of them without a copy. Every failure
 //! is a Python exception naming what was wrong, never a crash.
+
+mod bench;
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -503,5 +507,8 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(data_root, m)?)?;
     m.add_function(wrap_pyfunction!(poses, m)?)?;
     m.add_function(wrap_pyfunction!(traffic, m)?)?;
+    m.add_function(wrap_pyfunction!(bench::run_suite, m)?)?;
+    m.add_function(wrap_pyfunction!(bench::report_all, m)?)?;
+    m.add_function(wrap_pyfunction!(bench::records, m)?)?;
     Ok(())
 }

@@ -1,5 +1,5 @@
 //! One direction of dependency inside each library crate: the top-level
-//! modules of `sim`, `agent`, `bench` and `meter`, with an edge from a
+//! modules of `sim`, `agent`, `harness`, `bench` and `meter`, with an edge from a
 //! module to every module its code names through `crate::…`, must form no
 //! cycle. Comments (doc links included) and `#[cfg(test)]` code do not
 //! count: a link in a doc comment is not a dependency, and a test may
@@ -171,7 +171,7 @@ fn cycles(g: &Graph) -> Vec<Vec<String>> {
 fn no_library_crate_has_a_module_cycle() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let mut found = Vec::new();
-    for krate in ["sim", "agent", "bench", "meter"] {
+    for krate in ["sim", "agent", "harness", "bench", "meter"] {
         let g = graph(&root.join(krate).join("src"));
         assert!(
             !g.is_empty() || krate == "meter",

@@ -108,6 +108,12 @@ pub trait BatchDriver {
     fn act_batch(&mut self, frames: &[Option<(Observation, Command)>]) -> Vec<Control>;
     /// Whether the observations need the camera.
     fn needs_camera(&self) -> bool;
+    /// Why the driver cannot go on, once it cannot (a Python policy that
+    /// raised, say): the runner stops after that frame, keeping every
+    /// episode recorded so far. Drivers that cannot fail keep the default.
+    fn failure(&mut self) -> Option<String> {
+        None
+    }
 }
 
 /// Any per-episode [`Driver`] as a [`BatchDriver`]: one driver per slot.

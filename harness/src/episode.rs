@@ -24,6 +24,10 @@ pub enum RunError {
     /// The town, a weather or a route is unusable.
     #[error("{0}")]
     Setup(String),
+    /// The driver failed (a Python policy raised, or answered a batch
+    /// with the wrong number of controls).
+    #[error("the driver failed: {0}")]
+    Driver(String),
     /// The camera failed.
     #[error(transparent)]
     Render(#[from] sim::render::RenderError),

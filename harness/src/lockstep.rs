@@ -302,6 +302,13 @@ pub fn run(
             driver.act_batch(&frames)
         };
         total.driver += t0.elapsed();
+        if let Some(why) = driver.failure() {
+            return Err(RunError::Driver(why));
+        }
+        if controls.len() != batch {
+            let why = format!("{} controls for a batch of {batch}", controls.len());
+            return Err(RunError::Driver(why));
+        }
         for s in pool.iter_mut().flat_map(|w| &mut w.slots) {
             if s.seen.is_some() {
                 s.control = Some(controls[s.id]);

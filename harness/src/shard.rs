@@ -10,7 +10,7 @@
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 
-use crate::record::{self, EpisodeRecord, EpisodeSpec, RecordError};
+use crate::record::{self, EpisodeKey, EpisodeRecord, EpisodeSpec, RecordError, Results};
 
 /// Shard `index` (0-based) of `count`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -132,6 +132,31 @@ pub fn read_all(dir: &Path) -> Result<Vec<EpisodeRecord>, RecordError> {
         }
     }
     Ok(out)
+}
+
+/// The results file a run of `part` (or an unsharded run) writes in a
+/// driver's directory, with what the other files there hold marked done,
+/// so that no episode is run twice.
+pub fn open_results(dir: &Path, part: Option<Shard>) -> Result<Results, RecordError> {
+    let file = part.map_or_else(|| "episodes.jsonl".to_string(), |s| s.file_name());
+    let mut results = Results::open(&dir.join(&file))?;
+    for other in result_files(dir) {
+        if other != results.path() {
+            results.mark_done(record::read(&other)?.into_iter().map(|r| r.spec.key));
+        }
+    }
+    Ok(results)
+}
+
+/// Every record of a driver's directory (all shards' files) that `wanted`
+/// plans: the tables cover the whole plan, not only what one run drove.
+pub fn read_planned(
+    dir: &Path,
+    wanted: &BTreeSet<EpisodeKey>,
+) -> Result<Vec<EpisodeRecord>, RecordError> {
+    let mut recs = read_all(dir)?;
+    recs.retain(|r| wanted.contains(&r.spec.key));
+    Ok(recs)
 }
 
 #[cfg(test)]

@@ -1,4 +1,4 @@
-//! The paper's published numbers (`bench/published.ron`), shown beside
+//! The paper's published numbers (`harness/published.ron`), shown beside
 //! ours by `bench report`.
 
 use serde::Deserialize;

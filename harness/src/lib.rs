@@ -1,0 +1,44 @@
+//! # harness — closed-loop benchmark runs for any driver
+//!
+//! Runs a suite's episodes (NoCrash, Traffic-light, Traffic-school,
+//! CoRL2017) with any [`sim::driver::Driver`] or
+//! [`sim::driver::BatchDriver`], judges every episode by CARLA 0.8.4's
+//! rules, files the records and makes the paper's tables. It knows no
+//! neural network: the `bench` binary adds the trained drivers (`agent`,
+//! libtorch) on top, and the Python package (`samdrive.bench`) drives
+//! Python policies through the same runner, results files and tables.
+//!
+//! - [`suite`]: suites as RON data (`suites/*.ron`, sim's schema).
+//! - [`judge`]: the per-frame rules (arrival, timeout, collisions, lights,
+//!   lane and off-road infractions), sim's.
+//! - [`episode`]: one episode under way with its judge, shared by the
+//!   runners and the video replay; the towns and weathers they load.
+//! - [`runner`]: the plan of a run; episodes in parallel, one world per
+//!   worker.
+//! - [`lockstep`]: episodes side by side in batch slots, one batched
+//!   driver call per frame (how networks are benchmarked).
+//! - [`record`]: `episodes.jsonl`, appended per episode, resumable.
+//! - [`shard`]: shard I of N of a run, for clusters; the tables read
+//!   every shard's file.
+//! - [`table`]: success tables `mean ± std` over repetitions, km per
+//!   infraction, and the markdown a run files beside its records.
+//! - [`report`]: the markdown, CSV and JSON a run files beside its
+//!   records, and the report over a whole results directory.
+//! - [`published`]: the paper's numbers.
+//! - [`tape`]: what a video keeps of an episode as it runs.
+//! - [`video`]: bird's-eye and camera GIFs of chosen episodes.
+
+pub mod episode;
+/// The judge lives in `sim` (one verdict for every runner); re-exported
+/// here, where the benchmarks' code names it.
+pub use sim::judge;
+pub mod lockstep;
+pub mod published;
+pub mod record;
+pub mod report;
+pub mod runner;
+pub mod shard;
+pub mod suite;
+pub mod table;
+pub mod tape;
+pub mod video;

@@ -1,0 +1,167 @@
+//! The markdown (and CSV and JSON) a run files beside its records, and the
+//! report over every driver of a results directory: what `bench` prints
+//! after a run and `bench report` gathers, and what the Python package's
+//! `samdrive.bench` gives back — one text for every runner.
+
+use std::path::{Path, PathBuf};
+
+use crate::published;
+use crate::record::{EpisodeRecord, RecordError};
+use crate::shard;
+use crate::suite::{Suite, SuiteError};
+use crate::table::{self, Score};
+
+/// Why tables cannot be made or filed.
+#[derive(Debug, thiserror::Error)]
+pub enum ReportError {
+    /// A table file could not be written.
+    #[error("writing {0}: {1}")]
+    Io(PathBuf, #[source] std::io::Error),
+    /// Records could not be read.
+    #[error(transparent)]
+    Record(#[from] RecordError),
+    /// A suite could not be read.
+    #[error(transparent)]
+    Suite(#[from] SuiteError),
+    /// Nothing to report.
+    #[error("{0}: no results (run `bench nocrash` first)")]
+    Empty(PathBuf),
+}
+
+/// The scores each benchmark command tables, and the tasks they keep.
+pub fn scores_of(command: &str) -> (&'static [Score], &'static [&'static str]) {
+    match command {
+        "traffic-light" => (&[Score::TrafficLight], &["Empty"]),
+        "traffic-school" => (&[Score::TrafficSchool, Score::NoCrash], &[]),
+        "corl2017" => (&[Score::Success], &[]),
+        _ => (&[Score::NoCrash], &[]),
+    }
+}
+
+/// Writes one run's tables into `dir` — `<score>.csv` and `<score>.json`
+/// per score, all of them as markdown in `<name>.md` — and returns the
+/// markdown.
+pub fn file_tables(
+    dir: &Path,
+    name: &str,
+    suite: &Suite,
+    driver: &str,
+    recs: &[EpisodeRecord],
+    scores: &[Score],
+    tasks: &[&str],
+) -> Result<String, ReportError> {
+    let runs = vec![(driver.to_string(), recs.to_vec())];
+    let mut md = String::new();
+    for &score in scores {
+        let t = table::table(suite, score, tasks, &runs);
+        md += &t.markdown(&[]);
+        md += "\n";
+        let stem = format!("{score:?}").to_lowercase();
+        write(&dir.join(format!("{stem}.csv")), t.csv().as_bytes())?;
+        let json = serde_json::to_vec_pretty(&t).expect("tables serialise");
+        write(&dir.join(format!("{stem}.json")), &json)?;
+    }
+    if scores.contains(&Score::TrafficLight) {
+        md += &green_shares(suite, recs, tasks);
+    }
+    md += &infractions(recs);
+    write(&dir.join(format!("{name}.md")), md.as_bytes())?;
+    Ok(md)
+}
+
+/// The share of light crossings made on green, per condition: CILRS's
+/// traffic-light success, which the paper's table compares against.
+pub fn green_shares(suite: &Suite, recs: &[EpisodeRecord], tasks: &[&str]) -> String {
+    let mut md = String::from(
+        "**Light crossings on green (CILRS's traffic-light success, %)**\n\n| condition | green share |\n|---|---:|\n",
+    );
+    for (c, v) in table::green_share(suite, recs, tasks) {
+        md += &format!(
+            "| {c} | {} |\n",
+            v.map_or("no crossing".into(), |v| format!("{v:.1}"))
+        );
+    }
+    md += "\n";
+    md
+}
+
+/// Km driven per infraction, as a markdown table.
+pub fn infractions(recs: &[EpisodeRecord]) -> String {
+    let km: f64 = recs.iter().map(|r| r.driven_km).sum();
+    let mut s = format!(
+        "**Km driven per infraction** ({km:.1} km in {} episodes)\n\n| infraction | count | km per |\n|---|---:|---:|\n",
+        recs.len()
+    );
+    for (name, per, n) in table::km_per_infraction(recs) {
+        let per = if per.is_finite() {
+            format!("{per:.2}")
+        } else {
+            "–".into()
+        };
+        s += &format!("| {name} | {n} | {per} |\n");
+    }
+    s
+}
+
+/// Every driver's records under `dir/<suite>/`, by driver folder name.
+fn runs_of(suite_dir: &Path) -> Result<Vec<(String, Vec<EpisodeRecord>)>, ReportError> {
+    let Ok(entries) = std::fs::read_dir(suite_dir) else {
+        return Ok(Vec::new());
+    };
+    let mut names: Vec<PathBuf> = entries.filter_map(|e| e.ok().map(|e| e.path())).collect();
+    names.sort();
+    let mut runs = Vec::new();
+    for d in names {
+        if !shard::result_files(&d).is_empty() {
+            let name = d.file_name().unwrap_or_default().to_string_lossy();
+            runs.push((name.into_owned(), shard::read_all(&d)?));
+        }
+    }
+    Ok(runs)
+}
+
+/// The tables of every driver under a results directory (`results/`),
+/// beside the paper's numbers, as one markdown document.
+pub fn report(dir: &Path) -> Result<String, ReportError> {
+    let mut md = String::from("# Benchmark report\n\n");
+    let published = published::tables();
+    let mut any = false;
+    for (name, scores) in [
+        (
+            "nocrash",
+            vec![Score::NoCrash, Score::TrafficLight, Score::TrafficSchool],
+        ),
+        ("corl2017", vec![Score::Success]),
+    ] {
+        let runs = runs_of(&dir.join(name))?;
+        if runs.is_empty() {
+            continue;
+        }
+        any = true;
+        let suite = Suite::named(name)?;
+        md += &format!("## {}\n\n", suite.name);
+        for score in scores {
+            let (tasks, extra): (&[&str], Vec<(String, Vec<String>)>) = match score {
+                Score::NoCrash => (&[], published::rows(&published.nocrash)),
+                Score::TrafficLight => (&["Empty"], published::rows(&published.traffic_light)),
+                Score::TrafficSchool => (&[], published::rows(&published.traffic_school)),
+                Score::Success => (&[], vec![]),
+            };
+            md += &table::table(&suite, score, tasks, &runs).markdown(&extra);
+            md += "\n";
+        }
+        for (driver, recs) in &runs {
+            md += &format!("_{driver}_ — ");
+            md += &infractions(recs);
+            md += "\n";
+        }
+    }
+    if !any {
+        return Err(ReportError::Empty(dir.to_path_buf()));
+    }
+    Ok(md)
+}
+
+fn write(path: &Path, bytes: &[u8]) -> Result<(), ReportError> {
+    sim::fsutil::write_atomic(path, bytes).map_err(|e| ReportError::Io(path.to_path_buf(), e))
+}

@@ -1,0 +1,120 @@
+"""``samdrive.bench``: Python policies on the benchmarks, through the same
+runner, judge, records and tables as the ``bench`` binary."""
+
+import json
+
+import numpy as np
+import pytest
+
+import samdrive
+
+# One route of NoCrash's Training condition without traffic: 4 episodes
+# (one per training weather), no camera, so that each run takes seconds.
+SMALL = dict(conditions="Training", traffic="Empty", routes=(3, 4), reps=1,
+             camera=False, videos="none", batch=3, workers=2)
+
+
+def expert(obs):
+    return obs["expert"]
+
+
+def test_the_expert_as_a_python_policy_matches_its_own_episode(tmp_path):
+    r = samdrive.bench.run(expert, name="py-expert", results=tmp_path, privileged=True, **SMALL)
+    assert r["episodes"] == 4 and r["recorded"] == 4
+    assert "py-expert" in r["tables"] and "NoCrash success rate" in r["tables"]
+    recs = samdrive.bench.records(r["dir"])
+    assert sorted(x["weather"] for x in recs) == [1, 3, 6, 8]
+    assert all(x["success"] for x in recs), recs
+    # The same world driven through the Gymnasium env by the expert: the
+    # same end, time and infraction counts.
+    rec = recs[0]
+    env = samdrive.DrivingEnv(town=rec["town"], weather=rec["weather"], camera=False)
+    env.reset(options={"start": rec["start"], "goal": rec["goal"], "seed": rec["seed"],
+                       "vehicles": 0, "pedestrians": 0})
+    act = samdrive.expert_policy(env)
+    while True:
+        _, _, term, trunc, info = env.step(act(None))
+        if term or trunc:
+            break
+    assert info["end"] == rec["end"]
+    assert info["time_s"] == pytest.approx(rec["time_s"])
+    assert info["counts"] == rec["counts"]
+
+
+def test_batched_and_per_frame_policies_give_the_same_records(tmp_path):
+    resets = []
+
+    class Batched:
+        def __call__(self, batch):
+            assert batch["speed"].shape == (3, 1) and batch["live"].dtype == bool
+            return batch["expert"]
+
+        def reset(self, slot, episode):
+            resets.append((slot, episode["weather"]))
+
+    a = samdrive.bench.run(Batched(), name="a", results=tmp_path, batched=True,
+                           privileged=True, **SMALL)
+    b = samdrive.bench.run(expert, name="b", results=tmp_path, privileged=True, **SMALL)
+    key = lambda r: (r["weather"], r["pose"])  # noqa: E731
+    assert sorted(samdrive.bench.records(a["dir"]), key=key) == \
+        sorted(samdrive.bench.records(b["dir"]), key=key)
+    assert sorted(w for _, w in resets) == [1, 3, 6, 8]
+    assert all(0 <= s < 3 for s, _ in resets)
+    md = samdrive.bench.report(tmp_path)
+    assert "| a |" in md and "| b |" in md and "SAM" in md
+
+
+def test_a_policy_that_raises_stops_the_run_and_a_rerun_resumes(tmp_path):
+    calls = {"n": 0}
+
+    def flaky(obs):
+        calls["n"] += 1
+        if calls["n"] == 1500:
+            raise KeyError("boom")
+        return obs["expert"]
+
+    with pytest.raises(KeyError, match="boom"):
+        samdrive.bench.run(flaky, name="flaky", results=tmp_path, privileged=True, **SMALL)
+    path = tmp_path / "nocrash" / "flaky" / "episodes.jsonl"
+    kept = [json.loads(line) for line in path.read_text().splitlines()] if path.exists() else []
+    assert len(kept) < 4
+    r = samdrive.bench.run(flaky, name="flaky", results=tmp_path, privileged=True, **SMALL)
+    assert r["episodes"] == 4 - len(kept) and r["recorded"] == 4
+
+
+def test_camera_frames_reach_the_policy(tmp_path):
+    seen = []
+
+    def look(obs):
+        if len(seen) == 20:
+            raise RuntimeError("stop here")
+        seen.append((obs["rgb"].shape, obs["segmentation"].shape, int(obs["command"])))
+        return [0.0, 0.0, 1.0]
+
+    small = dict(SMALL, camera=True, batch=1, workers=1)
+    with pytest.raises(RuntimeError, match="stop here"):
+        samdrive.bench.run(look, name="look", results=tmp_path, **small)
+    assert {x[0] for x in seen} == {(88, 200, 3)}
+    assert {x[1] for x in seen} == {(88, 200)}
+    assert all(0 <= x[2] < 5 for x in seen)
+
+
+def test_bad_arguments_raise_clear_errors(tmp_path):
+    with pytest.raises(ValueError, match="benchmark 'nocrsh'"):
+        samdrive.bench.run(expert, "nocrsh", results=tmp_path)
+    with pytest.raises(ValueError, match="no episode matches"):
+        samdrive.bench.run(expert, results=tmp_path, conditions="Nowhere")
+    with pytest.raises(ValueError, match="Empty task only"):
+        samdrive.bench.run(expert, "traffic-light", results=tmp_path, traffic="Dense")
+    with pytest.raises(ValueError, match="videos"):
+        samdrive.bench.run(expert, results=tmp_path, videos="some")
+    with pytest.raises(ValueError, match="shard"):
+        samdrive.bench.run(expert, results=tmp_path, shard="3/2")
+    with pytest.raises(ValueError, match="a folder name"):
+        samdrive.bench.run(expert, results=tmp_path, name="../x")
+    with pytest.raises(ValueError, match=r"\[steer, throttle, brake\]"):
+        samdrive.bench.run(lambda o: [0.0, 1.0], results=tmp_path, name="short", **SMALL)
+    with pytest.raises(ValueError, match="NaN"):
+        samdrive.bench.run(lambda o: [np.nan, 1.0, 0.0], results=tmp_path, name="nan", **SMALL)
+    with pytest.raises(TypeError, match="callable"):
+        samdrive.bench.run(42, results=tmp_path)
