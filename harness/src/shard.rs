@@ -10,96 +10,9 @@
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 
-use crate::record::{self, EpisodeKey, EpisodeRecord, EpisodeSpec, RecordError, Results};
-
-/// Shard `index` (0-based) of `count`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Shard {
-    /// Which, 0..count.
-    pub index: usize,
-    /// Of how many.
-    pub count: usize,
-}
-
-impl Shard {
-    /// `I/N`, 0 ≤ I < N; or `env`: Slurm's array task (`SLURM_ARRAY_TASK_ID`
-    /// of `SLURM_ARRAY_TASK_COUNT`, with `SLURM_ARRAY_TASK_MIN` as the
-    /// first id), or a Kubernetes Indexed Job's `JOB_COMPLETION_INDEX` of
-    /// `SAMDRIVE_SHARDS`.
-    pub fn parse(s: &str) -> Result<Self, String> {
-        if s == "env" {
-            return Self::from_env(&|k| std::env::var(k).ok());
-        }
-        let (i, n) = s
-            .split_once('/')
-            .ok_or_else(|| format!("'{s}': expected I/N (e.g. 0/4) or env"))?;
-        let index = i
-            .trim()
-            .parse()
-            .map_err(|_| format!("'{s}': the shard index '{i}' is not a number"))?;
-        let count = n
-            .trim()
-            .parse()
-            .map_err(|_| format!("'{s}': the shard count '{n}' is not a number"))?;
-        Self::new(index, count).map_err(|e| format!("'{s}': {e}"))
-    }
-
-    /// Checked: `count` ≥ 1 and `index` < `count`.
-    pub fn new(index: usize, count: usize) -> Result<Self, String> {
-        if count == 0 {
-            return Err("a run has at least one shard".into());
-        }
-        if index >= count {
-            return Err(format!(
-                "shard {index} of {count} does not exist (shards are 0..{count})"
-            ));
-        }
-        Ok(Self { index, count })
-    }
-
-    /// From a scheduler's environment, read through `var`.
-    pub fn from_env(var: &dyn Fn(&str) -> Option<String>) -> Result<Self, String> {
-        let num = |k: &str| -> Result<Option<usize>, String> {
-            var(k)
-                .map(|v| {
-                    v.trim()
-                        .parse()
-                        .map_err(|_| format!("{k}='{v}' is not a number"))
-                })
-                .transpose()
-        };
-        if let (Some(id), Some(count)) =
-            (num("SLURM_ARRAY_TASK_ID")?, num("SLURM_ARRAY_TASK_COUNT")?)
-        {
-            let min = num("SLURM_ARRAY_TASK_MIN")?.unwrap_or(0);
-            let index = id.checked_sub(min).ok_or_else(|| {
-                format!("SLURM_ARRAY_TASK_ID {id} is below SLURM_ARRAY_TASK_MIN {min}")
-            })?;
-            return Self::new(index, count);
-        }
-        if let Some(index) = num("JOB_COMPLETION_INDEX")? {
-            let count = num("SAMDRIVE_SHARDS")?.ok_or(
-                "JOB_COMPLETION_INDEX is set but SAMDRIVE_SHARDS (the Job's completions) is not",
-            )?;
-            return Self::new(index, count);
-        }
-        Err("--shard env: neither SLURM_ARRAY_TASK_ID/SLURM_ARRAY_TASK_COUNT nor JOB_COMPLETION_INDEX/SAMDRIVE_SHARDS is set".into())
-    }
-
-    /// This shard's part of `plan`.
-    pub fn of(self, plan: Vec<EpisodeSpec>) -> Vec<EpisodeSpec> {
-        plan.into_iter()
-            .enumerate()
-            .filter(|(p, _)| p % self.count == self.index)
-            .map(|(_, s)| s)
-            .collect()
-    }
-
-    /// Its results file's name.
-    pub fn file_name(self) -> String {
-        format!("episodes.shard-{}-of-{}.jsonl", self.index, self.count)
-    }
-}
+use crate::record::{self, EpisodeKey, EpisodeRecord, RecordError, Results};
+/// The shard itself is sim's (collections shard too); re-exported here.
+pub use sim::shard::Shard;
 
 /// Every results file of a driver's directory: `episodes.jsonl` and the
 /// shards', in name order.
@@ -157,49 +70,4 @@ pub fn read_planned(
     let mut recs = read_all(dir)?;
     recs.retain(|r| wanted.contains(&r.spec.key));
     Ok(recs)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn parses_i_of_n_and_names_what_is_wrong() {
-        assert_eq!(Shard::parse("2/4"), Ok(Shard { index: 2, count: 4 }));
-        assert!(Shard::parse("4/4").unwrap_err().contains("does not exist"));
-        assert!(Shard::parse("0/0").unwrap_err().contains("at least one"));
-        assert!(
-            Shard::parse("a/4")
-                .unwrap_err()
-                .contains("'a' is not a number")
-        );
-        assert!(Shard::parse("3").unwrap_err().contains("expected I/N"));
-    }
-
-    #[test]
-    fn reads_slurm_and_kubernetes_indices() {
-        let env = |pairs: &'static [(&'static str, &'static str)]| {
-            move |k: &str| {
-                pairs
-                    .iter()
-                    .find(|(n, _)| *n == k)
-                    .map(|(_, v)| v.to_string())
-            }
-        };
-        let slurm = env(&[
-            ("SLURM_ARRAY_TASK_ID", "5"),
-            ("SLURM_ARRAY_TASK_COUNT", "4"),
-            ("SLURM_ARRAY_TASK_MIN", "3"),
-        ]);
-        assert_eq!(Shard::from_env(&slurm), Ok(Shard { index: 2, count: 4 }));
-        let k8s = env(&[("JOB_COMPLETION_INDEX", "1"), ("SAMDRIVE_SHARDS", "3")]);
-        assert_eq!(Shard::from_env(&k8s), Ok(Shard { index: 1, count: 3 }));
-        let half = env(&[("JOB_COMPLETION_INDEX", "1")]);
-        assert!(
-            Shard::from_env(&half)
-                .unwrap_err()
-                .contains("SAMDRIVE_SHARDS")
-        );
-        assert!(Shard::from_env(&env(&[])).is_err());
-    }
 }

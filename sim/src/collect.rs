@@ -28,6 +28,7 @@ use crate::episode::Episode;
 use crate::expert::{EpisodeNoise, Expert, eval::MIN_ROUTE_M};
 use crate::fsutil::write_atomic;
 use crate::render::{CameraImage, Renderer, TownScene};
+use crate::shard::Shard;
 use crate::weather::Weather;
 use crate::world::{FRAME_DT, Purpose, Scenario, stream};
 
@@ -260,9 +261,12 @@ fn discarded_path(dir: &Path, index: u64) -> PathBuf {
 
 struct Shared {
     done: BTreeMap<u64, Option<u64>>,
+    /// How many of the shard's episode numbers have been handed out.
     next: u64,
     cutoff: Option<u64>,
     target: u64,
+    /// Whose episode numbers these are (0 of 1 when unsharded: all).
+    shard: Shard,
 }
 
 impl Shared {
@@ -273,8 +277,8 @@ impl Shared {
             return;
         }
         let mut sum = 0;
-        for (expect, (&k, v)) in self.done.iter().enumerate() {
-            if k != expect as u64 {
+        for (j, (&k, v)) in self.done.iter().enumerate() {
+            if k != self.shard.nth(j as u64) {
                 return;
             }
             sum += v.unwrap_or(0);
@@ -287,7 +291,7 @@ impl Shared {
 
     fn take(&mut self) -> Option<u64> {
         while self.cutoff.is_none() {
-            let k = self.next;
+            let k = self.shard.nth(self.next);
             self.next += 1;
             if !self.done.contains_key(&k) {
                 return Some(k);
@@ -306,8 +310,30 @@ pub fn collect(
     workers: usize,
     progress: &(dyn Fn(u64, u64) + Sync),
 ) -> Result<CollectReport, CollectError> {
+    collect_shard(cfg, dir, workers, None, progress)
+}
+
+/// [`collect`], or only shard `I` of `N` of it: the episode numbers `I`,
+/// `I + N`, `I + 2N`, … until they hold `1/N` of the target, into the same
+/// directory as the other shards (each has its own lock and
+/// `summary.shard-I-of-N.ron`; an episode file is byte for byte what an
+/// unsharded run writes for that number). Shards share `dir` — on one
+/// machine or a shared file system — but not with an unsharded run.
+pub fn collect_shard(
+    cfg: &CollectConfig,
+    dir: &Path,
+    workers: usize,
+    shard: Option<Shard>,
+    progress: &(dyn Fn(u64, u64) + Sync),
+) -> Result<CollectReport, CollectError> {
     check_config(cfg)?;
-    let _lock = crate::lock::OutputLock::dir(dir, "sim collect")?;
+    let _lock = match shard {
+        None => crate::lock::OutputLock::dir(dir, "sim collect")?,
+        Some(s) => {
+            crate::lock::OutputLock::file(&summary_path(dir, Some(s)), "sim collect --shard")?
+        }
+    };
+    let part = shard.unwrap_or(Shard { index: 0, count: 1 });
     write_or_match_config(cfg, dir)?;
     let town = Arc::new(Town::load(crate::assets::town_path(&cfg.town))?);
     let weather_dir = crate::assets::data_root().join("weathers");
@@ -317,17 +343,19 @@ pub fn collect(
         .map(|&w| Weather::load_id(&weather_dir, w).map(|x| (w, x)))
         .collect::<Result<_, _>>()?;
     let mut shared = Shared {
-        done: earlier_episodes(dir)?,
+        done: earlier_episodes(dir, part)?,
         next: 0,
         cutoff: None,
-        target: cfg.target_frames(),
+        target: cfg.target_frames().div_ceil(part.count as u64),
+        shard: part,
     };
     shared.update();
     let already: u64 = shared.done.values().flatten().sum();
+    let target = shared.target;
     let shared = Mutex::new(shared);
     let live = AtomicU64::new(0);
     let started = Instant::now();
-    progress(already.min(cfg.target_frames()), cfg.target_frames());
+    progress(already.min(target), target);
     let results: Vec<Result<WorkerReport, CollectError>> = std::thread::scope(|sc| {
         let handles: Vec<_> = (0..workers.max(1))
             .map(|_| {
@@ -352,8 +380,16 @@ pub fn collect(
             *report.reasons.entry(k).or_default() += v;
         }
     }
-    finish(dir, shared.into_inner().unwrap(), &mut report)?;
+    finish(dir, shared.into_inner().unwrap(), shard, &mut report)?;
     Ok(report)
+}
+
+/// `summary.ron`, or a shard's `summary.shard-I-of-N.ron`.
+fn summary_path(dir: &Path, shard: Option<Shard>) -> PathBuf {
+    match shard {
+        None => dir.join("summary.ron"),
+        Some(s) => dir.join(format!("summary.{}.ron", s.tag())),
+    }
 }
 
 /// Settings that cannot give a collection are refused before anything is
@@ -452,11 +488,20 @@ fn write_or_match_config(cfg: &CollectConfig, dir: &Path) -> Result<(), CollectE
     }
 }
 
-/// What earlier runs left in `dir`: whole episodes (index → frames),
-/// discard markers (index → `None`); partial and temporary files are
-/// removed.
-fn earlier_episodes(dir: &Path) -> Result<BTreeMap<u64, Option<u64>>, CollectError> {
+/// The episode number a file of `dir` belongs to (`episode_00012.…`).
+fn number_of(name: &str) -> Option<u64> {
+    let digits = name.strip_prefix("episode_")?;
+    let end = digits.find(|c: char| !c.is_ascii_digit())?;
+    digits[..end].parse().ok()
+}
+
+/// What earlier runs of `shard` left in `dir`: whole episodes (index →
+/// frames), discard markers (index → `None`); its partial and temporary
+/// files are removed. Other shards' files are not touched: they may be
+/// being written right now.
+fn earlier_episodes(dir: &Path, shard: Shard) -> Result<BTreeMap<u64, Option<u64>>, CollectError> {
     let mut done = BTreeMap::new();
+    let sharded = shard.count > 1;
     for entry in std::fs::read_dir(dir).map_err(io(dir))? {
         let path = entry.map_err(io(dir))?.path();
         let name = path
@@ -464,6 +509,10 @@ fn earlier_episodes(dir: &Path) -> Result<BTreeMap<u64, Option<u64>>, CollectErr
             .and_then(|n| n.to_str())
             .unwrap_or_default()
             .to_string();
+        let mine = number_of(&name).map_or(!sharded, |k| shard.owns(k));
+        if !mine {
+            continue;
+        }
         if name.ends_with(".partial") || name.contains(".tmp") {
             std::fs::remove_file(&path).map_err(io(&path))?;
         } else if let Some(k) = dataset::episode_index(&path) {
@@ -541,7 +590,12 @@ fn worker(
 
 /// Drops what lies past the cut-off, counts what the collection holds
 /// into `report`, and writes `summary.ron`.
-fn finish(dir: &Path, s: Shared, report: &mut CollectReport) -> Result<(), CollectError> {
+fn finish(
+    dir: &Path,
+    s: Shared,
+    shard: Option<Shard>,
+    report: &mut CollectReport,
+) -> Result<(), CollectError> {
     let cutoff = s
         .cutoff
         .expect("workers stop only once the prefix is complete");
@@ -569,7 +623,7 @@ fn finish(dir: &Path, s: Shared, report: &mut CollectReport) -> Result<(), Colle
         frames: report.frames,
         hours: report.frames as f64 * FRAME_DT / 3600.0,
     };
-    let p = dir.join("summary.ron");
+    let p = summary_path(dir, shard);
     write_atomic(
         &p,
         ron::ser::to_string_pretty(&summary, ron::ser::PrettyConfig::default())

@@ -7,7 +7,8 @@
 //!
 //! - [`geom`]: polylines, arcs and oriented boxes.
 //! - [`data_error`], [`fsutil`], [`assets`]: errors that name file, line
-//!   and field; writes that never leave half a file; where the data lives.
+//!   and field; writes that never leave half a file; where the data lives;
+//!   [`shard`]: shard I of N of a long run (collections, benchmarks).
 //! - [`town`]: the validated road network and scenery, and the geometry
 //!   queries asked of it.
 //! - [`route`]: route planning over the lane graph and CARLA's navigation
@@ -47,6 +48,7 @@ pub mod lock;
 pub mod map;
 pub mod render;
 pub mod route;
+pub mod shard;
 pub mod suite;
 pub mod town;
 pub mod weather;

@@ -309,3 +309,48 @@ fn a_second_collection_into_the_same_directory_is_refused_while_the_first_runs()
         "{err}"
     );
 }
+
+#[test]
+fn three_shards_into_one_directory_write_the_unsharded_runs_episodes() {
+    let (_tmp, whole, sharded) = with_reference("0.05", "sharded");
+    let out = sharded.to_str().unwrap();
+    // The three shards at once, into the same directory.
+    let children: Vec<_> = (0..3)
+        .map(|i| {
+            let part = format!("{i}/3");
+            let mut args = collect_args(out, "0.03");
+            args.retain(|a| *a != "--workers" && *a != "2");
+            args.extend(["--workers", "1", "--shard", &part]);
+            spawn_sim(&args)
+        })
+        .collect();
+    for mut c in children {
+        assert!(c.wait().unwrap().success());
+    }
+    let (frames, files) = frames_and_bytes(&sharded);
+    assert!(frames >= 1080, "{frames} frames for 0.03 h");
+    let (_, reference) = frames_and_bytes(&whole);
+    let mut compared = 0;
+    for (k, bytes) in &files {
+        if let Some((_, want)) = reference.iter().find(|(r, _)| r == k) {
+            assert!(
+                bytes == want,
+                "episode {k} differs from the unsharded run's"
+            );
+            compared += 1;
+        }
+    }
+    assert!(compared >= 3, "only {compared} episodes to compare");
+    for i in 0..3 {
+        let summary = sharded.join(format!("summary.shard-{i}-of-3.ron"));
+        let text = std::fs::read_to_string(&summary).unwrap();
+        assert!(text.contains("frames"), "{text}");
+    }
+    assert!(!sharded.join("summary.ron").exists());
+    // Running a shard again finds its part done.
+    let mut args = collect_args(out, "0.03");
+    args.extend(["--shard", "1/3"]);
+    let (ok, stdout, err) = sim(&args);
+    assert!(ok, "{err}");
+    assert!(!stdout.contains("this run:"), "{stdout}");
+}

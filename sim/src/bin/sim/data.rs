@@ -49,6 +49,12 @@ pub struct CollectArgs {
     /// Worker threads, each with a world and a renderer (default: one per core).
     #[arg(long)]
     workers: Option<usize>,
+    /// Collect only shard I of N (0-based, e.g. 0/4), or `env` for a Slurm
+    /// array task or a Kubernetes Indexed Job: episodes I, I+N, I+2N, …
+    /// until they hold 1/N of the hours, into the same --out as the other
+    /// shards (a shared file system across machines).
+    #[arg(long, value_parser = sim::shard::Shard::parse)]
+    shard: Option<sim::shard::Shard>,
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -135,10 +141,14 @@ fn parse_inclusive_range<T: std::str::FromStr + PartialOrd + Copy>(
 /// `sim collect`: the paper's settings for the split, overridden by the
 /// flags given, collected into `--out` with a progress meter.
 pub fn run_collect(args: CollectArgs) -> Result<()> {
+    let shard = args.shard;
     let (cfg, out, workers) = collect_setup(args);
-    let bar = Meter::new("collect", cfg.target_frames(), "frames");
+    let target = cfg
+        .target_frames()
+        .div_ceil(shard.map_or(1, |s| s.count as u64));
+    let bar = Meter::new("collect", target, "frames");
     let first = std::sync::atomic::AtomicBool::new(true);
-    let report = sim::collect::collect(&cfg, &out, workers, &|pos, _| {
+    let report = sim::collect::collect_shard(&cfg, &out, workers, shard, &|pos, _| {
         bar.set_position(pos);
         bar.set_message(format!("{:.2} h", pos as f64 * FRAME_DT / 3600.0));
         if first.swap(false, std::sync::atomic::Ordering::Relaxed) {
@@ -165,6 +175,7 @@ fn collect_setup(args: CollectArgs) -> (CollectConfig, PathBuf, usize) {
         seed,
         out,
         workers,
+        shard: _,
     } = args;
     let split = match split {
         SplitArg::Train => Split::Train,
