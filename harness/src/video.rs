@@ -1,6 +1,8 @@
-//! Episode videos: a bird's-eye GIF (route, traffic, lights, the ego) and a
-//! camera GIF (RGB beside the segmentation) of an episode's last 30 s, the
-//! ending written on the last frame. Made by replaying the episode — runs
+//! Episode videos: a bird's-eye GIF (the whole town with the route,
+//! traffic and lights, beside an ego-centred window that turns with the car
+//! and shows the route ahead, the command and the speed) and a camera GIF
+//! (RGB beside the segmentation) of an episode's last 30 s, the ending
+//! written on the last frame. Made by replaying the episode — runs
 //! are deterministic, so the replay is the episode — and only for the
 //! episodes asked for (`--videos failures` by default).
 
@@ -13,6 +15,7 @@ use sim::driver::Driver;
 use sim::map::{Canvas, MapOptions};
 use sim::render::{CameraImage, Renderer, TownScene};
 use sim::weather::Weather;
+use tiny_skia::Pixmap;
 
 use crate::episode::{Camera, RunError, Running};
 use crate::judge::End;
@@ -79,6 +82,45 @@ fn camera_frame(cam: &CameraImage) -> RgbaImage {
     image::imageops::resize(&img, 4 * w, 2 * h, image::imageops::FilterType::Nearest)
 }
 
+/// Detail of the ego-centred window's map, px per m.
+const EGO_PX_PER_M: f64 = 4.0;
+/// The window: this many pixels square …
+const EGO_PX: u32 = 280;
+/// … covering this many metres across.
+const EGO_M: f64 = 70.0;
+
+/// The ego-centred window of frame `m`, captioned with `lines`.
+fn ego_window(
+    near: &Canvas,
+    town: &Town,
+    m: &sim::world::Measurements,
+    lines: &[String],
+) -> Pixmap {
+    let mut c = near.clone();
+    c.draw_world(town, m);
+    let (pos, yaw) = m
+        .ego
+        .as_ref()
+        .map_or((glam::DVec2::ZERO, 0.0), |e| (e.pos, e.yaw));
+    let mut pm = c.ego_view(pos, yaw, EGO_PX, EGO_M);
+    sim::map::ego::caption(&mut pm, lines);
+    pm
+}
+
+/// `map` with the window `ego` to its right, top-aligned on white.
+fn beside(map: RgbaImage, ego: &Pixmap) -> RgbaImage {
+    let (w, h) = (
+        map.width() + 8 + ego.width(),
+        map.height().max(ego.height()),
+    );
+    let mut out = RgbaImage::from_pixel(w, h, image::Rgba([255, 255, 255, 255]));
+    image::imageops::replace(&mut out, &map, 0, 0);
+    let win = RgbaImage::from_raw(ego.width(), ego.height(), ego.data().to_vec())
+        .expect("pixmap matches its size");
+    image::imageops::replace(&mut out, &win, i64::from(map.width() + 8), 0);
+    out
+}
+
 /// File stem of an episode's videos.
 pub fn stem(r: &EpisodeRecord) -> String {
     let clean = |s: &str| {
@@ -106,38 +148,40 @@ impl Tape {
         dir: &Path,
     ) -> Result<Vec<PathBuf>, RunError> {
         let town = ep.world().scenario().town.clone();
-        let base = Canvas::new(
-            &town,
-            &MapOptions {
-                scale: 1.0,
-                spawn_points: false,
-                spawn_labels: false,
-                route: Some((
-                    ep.route().clone(),
-                    format!("{} → {}", rec.spec.start, rec.spec.goal),
-                )),
-            },
-        );
+        let map_opts = |scale| MapOptions {
+            scale,
+            spawn_points: false,
+            spawn_labels: false,
+            route: Some((
+                ep.route().clone(),
+                format!("{} → {}", rec.spec.start, rec.spec.goal),
+            )),
+        };
+        let base = Canvas::new(&town, &map_opts(1.0));
+        let near = Canvas::new(&town, &map_opts(EGO_PX_PER_M));
         let mut maps: Vec<RgbaImage> = self
             .frames
             .iter()
             .map(|(m, command)| {
                 let mut c = base.clone();
                 c.draw_world(&town, m);
+                let speed = m.ego.map_or(0.0, |e| e.speed * 3.6);
                 c.caption(&format!(
-                    "t = {:5.1} s  {}  {:.0} km/h",
+                    "t = {:5.1} s  {}  {speed:.0} km/h",
                     m.time,
                     command.name(),
-                    m.ego.map_or(0.0, |e| e.speed * 3.6)
                 ));
-                c.to_image()
+                let lines = [command.name().to_string(), format!("{speed:.0} km/h")];
+                beside(c.to_image(), &ego_window(&near, &town, m, &lines))
             })
             .collect();
         // The ending, on a last frame of its own.
+        let m = ep.world().measurements();
         let mut c = base;
-        c.draw_world(&town, ep.world().measurements());
+        c.draw_world(&town, m);
         c.caption(&ending(rec));
-        maps.push(c.to_image());
+        let lines = [format!("{:?}", rec.end).to_uppercase()];
+        maps.push(beside(c.to_image(), &ego_window(&near, &town, m, &lines)));
         let cams: Vec<RgbaImage> = self.cams.iter().map(camera_frame).collect();
         std::fs::create_dir_all(dir)
             .map_err(|e| RunError::Setup(format!("{}: {e}", dir.display())))?;

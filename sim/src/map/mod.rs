@@ -1,8 +1,11 @@
 //! Bird's-eye pictures of a town (`sim map`): road surface, sidewalks,
 //! lots, lanes with their directions, junctions, traffic lights, numbered
-//! spawn points, and optionally a route coloured by its commands.
+//! spawn points, and optionally a route coloured by its commands; the
+//! world's moving things drawn on it, and an ego-centred window of it
+//! ([`ego`]) for episode videos.
 
 mod base;
+pub mod ego;
 pub mod text;
 
 use glam::DVec2;
