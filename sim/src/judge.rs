@@ -115,10 +115,13 @@ pub struct Judge {
     /// The zone the ego was in last frame: light id, lane direction, position.
     zone: Option<(usize, DVec2, DVec2)>,
     counts: Counts,
-    offroad: Vec<f64>,
-    otherlane: Vec<f64>,
+    /// Per frame: opposite-lane share, off-road share, and the recorded
+    /// vehicle, pedestrian and other collision intensity so far — the
+    /// series CARLA's `metrics.py` counts rises in.
+    series: [Vec<f64>; 5],
+    /// The rises counted in each series so far, kept up to date per frame.
+    rises: [Rises; 5],
     recorded: Collisions,
-    intensity: Vec<[f64; 3]>,
     driven_m: f64,
     last: Option<DVec2>,
     initial_m: Option<f64>,
@@ -132,16 +135,47 @@ pub struct Judge {
 /// `recount` frames after each (CARLA `metrics.py`; its quirk of wrapping
 /// `i − skip` to the end of the episode for the first frames is not kept).
 pub fn count_rises(x: &[f64], threshold: f64, skip: usize, recount: usize) -> u32 {
-    let (mut i, mut n) = (skip, 0);
-    while i < x.len() {
-        if x[i] - x[i - skip] > threshold {
-            n += 1;
-            i += recount.max(1);
-        } else {
-            i += 1;
+    Rises::new(threshold, skip, recount).advance(x)
+}
+
+/// [`count_rises`] kept up to date as its series grows: the scan resumes
+/// where it stopped (a frame, once looked at, never changes), so counting
+/// after every frame — the Python environment reports the counts each
+/// step — costs O(1) per frame instead of a rescan of the episode.
+#[derive(Clone, Copy, Debug)]
+struct Rises {
+    threshold: f64,
+    skip: usize,
+    recount: usize,
+    /// The next frame to look at.
+    i: usize,
+    /// Rises so far.
+    n: u32,
+}
+
+impl Rises {
+    fn new(threshold: f64, skip: usize, recount: usize) -> Self {
+        Self {
+            threshold,
+            skip,
+            recount,
+            i: skip,
+            n: 0,
         }
     }
-    n
+
+    /// Looks at the frames of `x` not looked at yet; the count so far.
+    fn advance(&mut self, x: &[f64]) -> u32 {
+        while self.i < x.len() {
+            if x[self.i] - x[self.i - self.skip] > self.threshold {
+                self.n += 1;
+                self.i += self.recount.max(1);
+            } else {
+                self.i += 1;
+            }
+        }
+        self.n
+    }
 }
 
 fn is_junction(town: &Town, p: DVec2) -> bool {
@@ -183,10 +217,16 @@ impl Judge {
             light_skip: 0,
             zone: None,
             counts: Counts::default(),
-            offroad: Vec::new(),
-            otherlane: Vec::new(),
+            series: Default::default(),
+            // CARLA's thresholds, lookbacks and recount gaps per series.
+            rises: [
+                Rises::new(0.4, 10, 20),
+                Rises::new(0.3, 10, 20),
+                Rises::new(4.0, 10, 30),
+                Rises::new(3.0, 5, 100),
+                Rises::new(4.0, 10, 20),
+            ],
             recorded: Collisions::default(),
-            intensity: Vec::new(),
             driven_m: 0.0,
             last: None,
             initial_m: None,
@@ -212,8 +252,6 @@ impl Judge {
                 _ => None,
             };
         }
-        self.offroad.push(ego.offroad);
-        self.otherlane.push(ego.otherlane);
         // Lights. CARLA counts at the first frame in the zone; a car that
         // stops for a red light inside the zone (ours stop at the stop line,
         // which is the junction's edge) would be counted red, and again every
@@ -255,11 +293,17 @@ impl Judge {
         self.recorded.vehicles += frame[0];
         self.recorded.pedestrians += frame[1];
         self.recorded.other += frame[2];
-        self.intensity.push([
+        let values = [
+            ego.otherlane,
+            ego.offroad,
             self.recorded.vehicles,
             self.recorded.pedestrians,
             self.recorded.other,
-        ]);
+        ];
+        for ((x, r), v) in self.series.iter_mut().zip(&mut self.rises).zip(values) {
+            x.push(v);
+            r.advance(x);
+        }
         // CARLA's order: arrival, timeout, collision.
         if dist < self.rules.success_m {
             return Some(End::Success);
@@ -299,13 +343,13 @@ impl Judge {
 
     /// The infraction counts so far.
     pub fn counts(&self) -> Counts {
-        let series = |k: usize| -> Vec<f64> { self.intensity.iter().map(|v| v[k]).collect() };
+        let n = |k: usize| self.rises[k].n;
         Counts {
-            otherlane: count_rises(&self.otherlane, 0.4, 10, 20),
-            offroad: count_rises(&self.offroad, 0.3, 10, 20),
-            vehicle_collisions: count_rises(&series(0), 4.0, 10, 30),
-            pedestrian_collisions: count_rises(&series(1), 3.0, 5, 100),
-            other_collisions: count_rises(&series(2), 4.0, 10, 20),
+            otherlane: n(0),
+            offroad: n(1),
+            vehicle_collisions: n(2),
+            pedestrian_collisions: n(3),
+            other_collisions: n(4),
             ..self.counts
         }
     }
@@ -323,5 +367,54 @@ impl Judge {
     /// Accumulated collision intensity as recorded (N·s).
     pub fn intensity(&self) -> Collisions {
         self.recorded
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The full scan of CARLA's rule, as written in `metrics.py`.
+    fn rescan(x: &[f64], threshold: f64, skip: usize, recount: usize) -> u32 {
+        let (mut i, mut n) = (skip, 0);
+        while i < x.len() {
+            if x[i] - x[i - skip] > threshold {
+                n += 1;
+                i += recount.max(1);
+            } else {
+                i += 1;
+            }
+        }
+        n
+    }
+
+    #[test]
+    fn counting_frame_by_frame_gives_the_full_scans_count_at_every_frame() {
+        // A series with steps, ramps and plateaus (an LCG, no RNG crate).
+        let mut state = 12345u64;
+        let mut x = Vec::new();
+        let mut v = 0.0;
+        for _ in 0..3000 {
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1);
+            let r = (state >> 33) as f64 / (1u64 << 31) as f64;
+            v += if r < 0.02 {
+                5.0
+            } else if r < 0.1 {
+                0.1
+            } else {
+                0.0
+            };
+            x.push(v);
+        }
+        for (thr, skip, recount) in [(4.0, 10, 30), (3.0, 5, 100), (0.4, 10, 20), (0.05, 1, 0)] {
+            let mut r = Rises::new(thr, skip, recount);
+            let mut total = 0;
+            for k in 1..=x.len() {
+                total = r.advance(&x[..k]);
+                assert_eq!(total, rescan(&x[..k], thr, skip, recount), "prefix {k}");
+            }
+            assert!(total > 0, "the series has rises for threshold {thr}");
+            assert_eq!(count_rises(&x, thr, skip, recount), total);
+        }
     }
 }
