@@ -43,5 +43,26 @@ mod tests {
         assert!(t.nocrash.iter().all(|r| r.cells.len() == 13));
         assert!(t.traffic_school.iter().all(|r| r.cells.len() == 13));
         assert!(t.traffic_light.iter().all(|r| r.cells.len() == 5));
+        for list in [&t.nocrash, &t.traffic_school, &t.traffic_light] {
+            let names: std::collections::BTreeSet<_> = list.iter().map(|r| &r.name).collect();
+            assert_eq!(names.len(), list.len(), "a row name repeats");
+        }
+    }
+
+    #[test]
+    fn cells_sit_in_the_suites_columns() {
+        // Spot checks against the paper: Table 4 (new town, training
+        // weather, Regular) and Table 1 (LBC, Training, Dense; its mean).
+        let t = super::tables();
+        let row = |name: &str| {
+            t.nocrash
+                .iter()
+                .find(|r| r.name == name)
+                .unwrap_or_else(|| panic!("no row {name}"))
+        };
+        assert_eq!(row("Multi-task (paper)").cells[7], "62 ± 2");
+        assert_eq!(row("Multi-task (paper)").cells[12], "–");
+        assert_eq!(row("LBC (paper)").cells[2], "95 ± 2");
+        assert_eq!(row("LBC (paper)").cells[12], "96 ± 0.6");
     }
 }
