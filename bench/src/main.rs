@@ -158,7 +158,7 @@ fn run_suite(name: &str, a: RunArgs, command: &str) -> Result<()> {
     let (timings, wall) = run_episodes(&a, &job)?;
     let recs = shard::read_planned(&job.dir, &job.wanted)?;
     report_speed(&job, &recs, timings, wall);
-    write_tables(name, &job, &recs, scores, tasks)
+    write_tables(command, &job, &recs, scores, tasks)
 }
 
 /// What a suite run has settled before its first episode, so that running,
@@ -400,7 +400,8 @@ fn report_speed(job: &Job, recs: &[EpisodeRecord], timings: Option<lockstep::Tim
 }
 
 /// Writes the suite's tables beside its results (CSV and JSON per score,
-/// all of them in one markdown file) and prints the markdown.
+/// all of them in `<command>.md`: nocrash, traffic-light, …) and prints
+/// the markdown.
 fn write_tables(
     name: &str,
     job: &Job,
