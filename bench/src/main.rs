@@ -10,7 +10,7 @@ use bench::driver_spec::DriverSpec;
 use bench::lockstep;
 use bench::record::{EpisodeKey, EpisodeRecord, EpisodeSpec, Results};
 use bench::report;
-use bench::runner::{self, Filter};
+use bench::runner::{self, Filter, Run};
 use bench::shard::{self, Shard};
 use bench::suite::Suite;
 use bench::table::Score;
@@ -336,17 +336,10 @@ fn run_lockstep(
         .driver
         .build_batched(job.batch, threads, job.bf16)
         .map_err(anyhow::Error::msg)?;
-    Ok(lockstep::run(
-        &job.specs,
-        &job.suite,
-        &job.results,
-        job.workers,
-        job.batch,
-        driver.as_mut(),
-        a.videos,
-        video_dir,
-        on_done,
-    )?)
+    let run = Run::new(&job.specs, &job.suite, &job.results, job.workers)
+        .videos(a.videos, video_dir)
+        .on_done(on_done);
+    Ok(lockstep::run(&run, job.batch, driver.as_mut())?)
 }
 
 /// Drives one episode per worker, each with its own batch-1 driver on one
@@ -359,16 +352,10 @@ fn run_each(
 ) -> Result<()> {
     let spec = a.driver.clone();
     let threads = a.threads.unwrap_or(1);
-    runner::run(
-        &job.specs,
-        &job.suite,
-        &job.results,
-        job.workers,
-        &|| spec.build(threads),
-        a.videos,
-        video_dir,
-        on_done,
-    )?;
+    let run = Run::new(&job.specs, &job.suite, &job.results, job.workers)
+        .videos(a.videos, video_dir)
+        .on_done(on_done);
+    runner::run(&run, &|| spec.build(threads))?;
     Ok(())
 }
 

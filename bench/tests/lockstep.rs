@@ -4,9 +4,8 @@
 use bench::driver_spec::DriverSpec;
 use bench::lockstep;
 use bench::record::{self, EpisodeRecord, Results};
-use bench::runner::{self, Filter};
+use bench::runner::{self, Filter, Run};
 use bench::suite::{Suite, Timeout};
-use bench::video::Videos;
 use sim::driver::{Driver, EpisodeInfo, Observation, PerSlot};
 use sim::expert::Expert;
 use sim::world::Control;
@@ -37,7 +36,7 @@ fn alone(
 ) -> Vec<EpisodeRecord> {
     let path = dir.join("alone.jsonl");
     let results = Results::open(&path).unwrap();
-    runner::run(specs, suite, &results, 2, make, Videos::None, dir, &|_| {}).unwrap();
+    runner::run(&Run::new(specs, suite, &results, 2), make).unwrap();
     sorted(record::read(&path).unwrap())
 }
 
@@ -50,18 +49,7 @@ fn expert_lockstep(
 ) -> usize {
     let results = Results::open(path).unwrap();
     let mut driver = PerSlot::new(batch, Expert::default);
-    let t = lockstep::run(
-        specs,
-        suite,
-        &results,
-        2,
-        batch,
-        &mut driver,
-        Videos::None,
-        path.parent().unwrap(),
-        &|_| {},
-    )
-    .unwrap();
+    let t = lockstep::run(&Run::new(specs, suite, &results, 2), batch, &mut driver).unwrap();
     let ran = record::read(path).unwrap().len() - (results.records.len());
     assert!(t.frames > 0 || ran == 0);
     ran
@@ -149,18 +137,7 @@ fn a_looking_driver_drives_each_episode_the_same_in_a_batch_and_alone() {
     let batched = tmp.path().join("batched.jsonl");
     let results = Results::open(&batched).unwrap();
     let mut driver = PerSlot::new(3, || Looking);
-    lockstep::run(
-        &specs,
-        &suite,
-        &results,
-        2,
-        3,
-        &mut driver,
-        Videos::None,
-        tmp.path(),
-        &|_| {},
-    )
-    .unwrap();
+    lockstep::run(&Run::new(&specs, &suite, &results, 2), 3, &mut driver).unwrap();
     assert_eq!(sorted(record::read(&batched).unwrap()), alone);
 }
 
@@ -185,18 +162,7 @@ fn a_network_in_lockstep_writes_the_same_results_twice() {
         let path = tmp.path().join(name);
         let results = Results::open(&path).unwrap();
         let mut policy = tiny_policy();
-        let t = lockstep::run(
-            &specs,
-            &suite,
-            &results,
-            2,
-            3,
-            &mut policy,
-            Videos::None,
-            tmp.path(),
-            &|_| {},
-        )
-        .unwrap();
+        let t = lockstep::run(&Run::new(&specs, &suite, &results, 2), 3, &mut policy).unwrap();
         assert!(t.frames > 4 * 50, "{t:?}");
         std::fs::read(&path).unwrap()
     };

@@ -5,10 +5,9 @@
 use bench::driver_spec::DriverSpec;
 use bench::judge::{Counts, End};
 use bench::record::{self, EpisodeKey, EpisodeRecord, EpisodeSpec, Results};
-use bench::runner::{self, Filter};
+use bench::runner::{self, Filter, Run};
 use bench::suite::Suite;
 use bench::table::{self, Score};
-use bench::video::Videos;
 
 fn quick() -> (Suite, Vec<runner::EpisodeSpec>) {
     let suite = Suite::named("nocrash").unwrap();
@@ -30,19 +29,8 @@ fn the_expert_runs_episodes_reproducibly_and_a_killed_run_resumes() {
     let path = tmp.path().join("episodes.jsonl");
     let make = || DriverSpec::Expert.build(1);
     // Runs what `results` lacks on 2 workers; how many episodes ran.
-    let run = |results: &Results| {
-        runner::run(
-            &specs,
-            &suite,
-            results,
-            2,
-            &make,
-            Videos::None,
-            tmp.path(),
-            &|_| {},
-        )
-        .unwrap()
-    };
+    let run =
+        |results: &Results| runner::run(&Run::new(&specs, &suite, results, 2), &make).unwrap();
     let results = Results::open(&path).unwrap();
     assert_eq!(run(&results), 3);
     drop(results);

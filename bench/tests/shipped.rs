@@ -8,9 +8,8 @@
 
 use bench::driver_spec::{DriverSpec, SHIPPED};
 use bench::record::{self, Results};
-use bench::runner::{self, Filter};
+use bench::runner::{self, Filter, Run};
 use bench::suite::Suite;
-use bench::video::Videos;
 
 /// The shipped networks measured to reach this route's goal (add SAM and
 /// SAM-NM here once they drive).
@@ -37,17 +36,7 @@ fn each_shipped_network_drives_a_short_route_to_the_goal() {
         let path = tmp.path().join("episodes.jsonl");
         let results = Results::open(&path).unwrap();
         let make = || spec.build(1);
-        runner::run(
-            &specs,
-            &suite,
-            &results,
-            1,
-            &make,
-            Videos::None,
-            tmp.path(),
-            &|_| {},
-        )
-        .unwrap();
+        runner::run(&Run::new(&specs, &suite, &results, 1), &make).unwrap();
         drop(results);
         let recs = record::read(&path).unwrap();
         assert_eq!(recs.len(), 1, "{name}: no record of the episode");

@@ -30,6 +30,7 @@ use sim::world::Control;
 
 use crate::episode::{Assets, RunError, Running};
 use crate::record::{EpisodeRecord, EpisodeSpec, Results};
+use crate::runner::Run;
 use crate::suite::Suite;
 use crate::tape::Tape;
 use crate::video::Videos;
@@ -224,23 +225,20 @@ impl Worker {
     }
 }
 
-/// Runs the episodes of `specs` not yet in `results` in lockstep batches
-/// of `batch` slots spread over `workers` threads, `driver` deciding for
-/// all of them at once; `on_done` sees every finished record. Episodes
-/// `videos` wants get their GIFs under `video_dir`, from what was recorded
-/// as they ran.
-#[allow(clippy::too_many_arguments)]
-pub fn run(
-    specs: &[EpisodeSpec],
-    suite: &Suite,
-    results: &Results,
-    workers: usize,
-    batch: usize,
-    driver: &mut dyn BatchDriver,
-    videos: Videos,
-    video_dir: &Path,
-    on_done: &(dyn Fn(&EpisodeRecord) + Sync),
-) -> Result<Timings, RunError> {
+/// Runs the episodes of `run` not yet recorded in lockstep batches of
+/// `batch` slots spread over its workers, `driver` deciding for all of
+/// them at once. Episodes its `videos` wants get their GIFs, from what was
+/// recorded as they ran.
+pub fn run(run: &Run, batch: usize, driver: &mut dyn BatchDriver) -> Result<Timings, RunError> {
+    let Run {
+        specs,
+        suite,
+        results,
+        workers,
+        videos,
+        video_dir,
+        on_done,
+    } = *run;
     let mut queue: Vec<&EpisodeSpec> = specs.iter().filter(|s| !results.has(&s.key)).collect();
     let mut total = Timings::default();
     if queue.is_empty() {

@@ -3,6 +3,7 @@
 //! a time each (the lockstep runner, [`crate::lockstep`], drives batches).
 
 use std::collections::BTreeMap;
+use std::path::Path;
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
@@ -13,6 +14,7 @@ use crate::episode::{Assets, Camera, RunError, run_episode};
 pub use crate::record::EpisodeSpec;
 use crate::record::{EpisodeKey, EpisodeRecord, Results};
 use crate::suite::Suite;
+use crate::video::Videos;
 
 /// Which part of a suite to run.
 #[derive(Clone, Debug, Default)]
@@ -83,21 +85,81 @@ pub fn plan(suite: &Suite, filter: &Filter, reps: u32, seed: u64) -> Vec<Episode
     out
 }
 
-/// Runs the episodes of `specs` not yet in `results`, on `workers`
-/// threads, each with its own driver from `make_driver`; `on_done` sees
-/// every finished record. Episodes `videos` wants are replayed into GIFs
-/// under `video_dir`.
-#[allow(clippy::too_many_arguments)]
+/// What a run drives and where it files it — the part both runners (one
+/// episode per worker, [`run`]; lockstep batches, [`crate::lockstep::run`])
+/// share.
+#[derive(Clone, Copy)]
+pub struct Run<'a> {
+    /// The planned episodes; those already in `results` are skipped.
+    pub specs: &'a [EpisodeSpec],
+    /// The suite they come from (its judging rules).
+    pub suite: &'a Suite,
+    /// Where finished episodes are appended.
+    pub results: &'a Results,
+    /// Worker threads stepping worlds and cameras.
+    pub workers: usize,
+    /// Which episodes get videos …
+    pub videos: Videos,
+    /// … written here.
+    pub video_dir: &'a Path,
+    /// Sees every finished record (progress, tallies).
+    pub on_done: &'a (dyn Fn(&EpisodeRecord) + Sync),
+}
+
+/// An `on_done` that does nothing.
+static IGNORE: &(dyn Fn(&EpisodeRecord) + Sync) = &|_| {};
+
+impl<'a> Run<'a> {
+    /// `specs` of `suite` on `workers` threads into `results`, without
+    /// videos or a progress callback.
+    pub fn new(
+        specs: &'a [EpisodeSpec],
+        suite: &'a Suite,
+        results: &'a Results,
+        workers: usize,
+    ) -> Self {
+        Self {
+            specs,
+            suite,
+            results,
+            workers,
+            videos: Videos::None,
+            video_dir: Path::new("."),
+            on_done: IGNORE,
+        }
+    }
+
+    /// With the videos `videos` wants written into `dir`.
+    pub fn videos(self, videos: Videos, dir: &'a Path) -> Self {
+        Self {
+            videos,
+            video_dir: dir,
+            ..self
+        }
+    }
+
+    /// With `on_done` called for every finished record.
+    pub fn on_done(self, on_done: &'a (dyn Fn(&EpisodeRecord) + Sync)) -> Self {
+        Self { on_done, ..self }
+    }
+}
+
+/// Runs the episodes of `run` not yet recorded, on its workers, each with
+/// its own driver from `make_driver`. Episodes its `videos` wants are
+/// replayed into GIFs.
 pub fn run(
-    specs: &[EpisodeSpec],
-    suite: &Suite,
-    results: &Results,
-    workers: usize,
+    run: &Run,
     make_driver: &(dyn Fn() -> Result<Box<dyn Driver>, String> + Sync),
-    videos: crate::video::Videos,
-    video_dir: &std::path::Path,
-    on_done: &(dyn Fn(&EpisodeRecord) + Sync),
 ) -> Result<usize, RunError> {
+    let Run {
+        specs,
+        suite,
+        results,
+        workers,
+        videos,
+        video_dir,
+        on_done,
+    } = *run;
     let pending: Vec<&EpisodeSpec> = specs.iter().filter(|s| !results.has(&s.key)).collect();
     if pending.is_empty() {
         return Ok(0);
@@ -126,7 +188,7 @@ pub fn run(
                     let town = assets.towns[&spec.town].clone();
                     let weather = &assets.weathers[&spec.key.weather];
                     let looks = driver.needs_camera();
-                    if looks || videos != crate::video::Videos::None {
+                    if looks || videos != Videos::None {
                         if renderer.is_none() {
                             match Renderer::new() {
                                 Ok(r) => renderer = Some(r),

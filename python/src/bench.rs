@@ -17,7 +17,7 @@ use clap::ValueEnum;
 use harness::lockstep;
 use harness::record::EpisodeRecord;
 use harness::report;
-use harness::runner::{self, Filter};
+use harness::runner::{self, Filter, Run};
 use harness::shard::{self, Shard};
 use harness::suite::Suite;
 use harness::video::Videos;
@@ -291,17 +291,11 @@ pub fn run_suite<'py>(
     let t0 = Instant::now();
     let on_done = |_: &EpisodeRecord| bar.inc(1);
     let run = py.detach(|| {
-        lockstep::run(
-            &p.specs,
-            &p.suite,
-            &res,
-            workers,
-            batch,
-            &mut driver,
-            videos,
-            &p.dir.join("videos"),
-            &on_done,
-        )
+        let video_dir = p.dir.join("videos");
+        let run = Run::new(&p.specs, &p.suite, &res, workers)
+            .videos(videos, &video_dir)
+            .on_done(&on_done);
+        lockstep::run(&run, batch, &mut driver)
     });
     bar.finish();
     if let Some(e) = driver.error.take() {

@@ -15,10 +15,9 @@ use agent::train::{self, NetKind, Options, Profile, TrainConfig};
 use bench::driver_spec::DriverSpec;
 use bench::lockstep;
 use bench::record::{self, Results};
-use bench::runner::{self, Filter};
+use bench::runner::{self, Filter, Run};
 use bench::suite::{Suite, Timeout};
 use bench::table::{self, Score};
-use bench::video::Videos;
 use sim::collect::{CollectConfig, Split, collect};
 
 /// A few minutes of Town01 with light traffic.
@@ -80,18 +79,7 @@ fn short_suite() -> (Suite, Vec<runner::EpisodeSpec>) {
 fn driven(spec: &DriverSpec, suite: &Suite, specs: &[runner::EpisodeSpec], path: &Path) -> Vec<u8> {
     let results = Results::open(path).unwrap();
     let mut driver = spec.build_batched(2, 1, false).unwrap();
-    let t = lockstep::run(
-        specs,
-        suite,
-        &results,
-        2,
-        2,
-        driver.as_mut(),
-        Videos::None,
-        path.parent().unwrap(),
-        &|_| {},
-    )
-    .unwrap();
+    let t = lockstep::run(&Run::new(specs, suite, &results, 2), 2, driver.as_mut()).unwrap();
     assert!(t.frames >= 2 * 50, "{} frames", t.frames);
     std::fs::read(path).unwrap()
 }
