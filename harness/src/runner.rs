@@ -151,24 +151,19 @@ pub fn run(
     run: &Run,
     make_driver: &(dyn Fn() -> Result<Box<dyn Driver>, String> + Sync),
 ) -> Result<usize, RunError> {
-    let Run {
-        specs,
-        suite,
-        results,
-        workers,
-        videos,
-        video_dir,
-        on_done,
-    } = *run;
-    let pending: Vec<&EpisodeSpec> = specs.iter().filter(|s| !results.has(&s.key)).collect();
+    let pending: Vec<&EpisodeSpec> = run
+        .specs
+        .iter()
+        .filter(|s| !run.results.has(&s.key))
+        .collect();
     if pending.is_empty() {
         return Ok(0);
     }
-    let assets = Assets::load(specs)?;
+    let assets = Assets::load(run.specs)?;
     let next = AtomicUsize::new(0);
     let failure: Mutex<Option<RunError>> = Mutex::new(None);
     std::thread::scope(|scope| {
-        for _ in 0..workers.max(1).min(pending.len()) {
+        for _ in 0..run.workers.max(1).min(pending.len()) {
             scope.spawn(|| {
                 let fail = |e: RunError| {
                     failure.lock().expect("unpoisoned").get_or_insert(e);
@@ -188,7 +183,7 @@ pub fn run(
                     let town = assets.towns[&spec.town].clone();
                     let weather = &assets.weathers[&spec.key.weather];
                     let looks = driver.needs_camera();
-                    if looks || videos != Videos::None {
+                    if looks || run.videos != Videos::None {
                         if renderer.is_none() {
                             match Renderer::new() {
                                 Ok(r) => renderer = Some(r),
@@ -213,28 +208,35 @@ pub fn run(
                     } else {
                         None
                     };
-                    match run_episode(spec, suite, town.clone(), weather, driver.as_mut(), camera) {
+                    match run_episode(
+                        spec,
+                        run.suite,
+                        town.clone(),
+                        weather,
+                        driver.as_mut(),
+                        camera,
+                    ) {
                         Ok(rec) => {
-                            if videos.wants(&rec) {
+                            if run.videos.wants(&rec) {
                                 let r = renderer.as_mut().expect("made above");
                                 let scene = &scenes[&spec.town];
                                 if let Err(e) = crate::video::record(
                                     spec,
-                                    suite,
+                                    run.suite,
                                     town,
                                     weather,
                                     driver.as_mut(),
                                     r,
                                     scene,
-                                    video_dir,
+                                    run.video_dir,
                                 ) {
                                     return fail(e);
                                 }
                             }
-                            if let Err(e) = results.append(&rec) {
+                            if let Err(e) = run.results.append(&rec) {
                                 return fail(e.into());
                             }
-                            on_done(&rec);
+                            (run.on_done)(&rec);
                         }
                         Err(e) => return fail(e),
                     }
