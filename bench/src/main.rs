@@ -136,10 +136,8 @@ fn main() -> Result<()> {
     match Cli::parse().cmd {
         Cmd::Nocrash(a) => run_suite("nocrash", a, "nocrash"),
         Cmd::TrafficLight(mut a) => {
-            if !a.traffic.is_empty() && a.traffic.iter().any(|t| !t.eq_ignore_ascii_case("empty")) {
-                bail!("the Traffic-light benchmark is NoCrash's Empty task only");
-            }
-            a.traffic = vec!["Empty".into()];
+            a.traffic =
+                report::tasks_for("traffic-light", a.traffic).map_err(anyhow::Error::msg)?;
             run_suite("nocrash", a, "traffic-light")
         }
         Cmd::TrafficSchool(a) => run_suite("nocrash", a, "traffic-school"),
@@ -233,17 +231,12 @@ fn plan_episodes(suite: &Suite, a: &RunArgs) -> Result<(BTreeSet<EpisodeKey>, Ve
         tasks: a.traffic.clone(),
         routes: a.routes.clone(),
     };
-    let plan = runner::plan(suite, &filter, a.reps, a.seed);
-    if plan.is_empty() {
+    // Every episode of the plan, for the tables; this run's part of it.
+    let part = runner::plan_part(suite, &filter, a.reps, a.seed, a.shard);
+    if part.wanted.is_empty() {
         bail!("no episode matches --conditions/--traffic/--routes");
     }
-    // Every episode of the plan, for the tables; this run's part of it.
-    let wanted: BTreeSet<_> = plan.iter().map(|s| s.key.clone()).collect();
-    let specs = match a.shard {
-        Some(s) => s.of(plan),
-        None => plan,
-    };
-    Ok((wanted, specs))
+    Ok((part.wanted, part.specs))
 }
 
 /// Whether the run is in bf16, and the name its results are filed under:

@@ -38,6 +38,25 @@ pub fn scores_of(command: &str) -> (&'static [Score], &'static [&'static str]) {
     }
 }
 
+/// The traffic tasks a run of `command` drives, given the user's
+/// `traffic` filter: a command whose tables keep fixed tasks
+/// ([`scores_of`]: Traffic-light, NoCrash's Empty task) drives those and
+/// refuses a filter asking for others; every other command keeps the
+/// filter.
+pub fn tasks_for(command: &str, traffic: Vec<String>) -> Result<Vec<String>, String> {
+    let (_, fixed) = scores_of(command);
+    if fixed.is_empty() {
+        return Ok(traffic);
+    }
+    if traffic
+        .iter()
+        .any(|t| !fixed.iter().any(|f| f.eq_ignore_ascii_case(t)))
+    {
+        return Err("the Traffic-light benchmark is NoCrash's Empty task only".into());
+    }
+    Ok(fixed.iter().map(|t| t.to_string()).collect())
+}
+
 /// Writes one run's tables into `dir` — `<score>.csv` and `<score>.json`
 /// per score, all of them as markdown in `<name>.md` — and returns the
 /// markdown.

@@ -2,7 +2,7 @@
 //! for drivers that look, one renderer) per worker thread, one episode at
 //! a time each (the lockstep runner, [`crate::lockstep`], drives batches).
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -13,6 +13,7 @@ use sim::render::{Renderer, TownScene};
 use crate::episode::{Assets, Camera, RunError, run_episode};
 pub use crate::record::EpisodeSpec;
 use crate::record::{EpisodeKey, EpisodeRecord, Results};
+use crate::shard::Shard;
 use crate::suite::Suite;
 use crate::video::Videos;
 
@@ -83,6 +84,33 @@ pub fn plan(suite: &Suite, filter: &Filter, reps: u32, seed: u64) -> Vec<Episode
         }
     }
     out
+}
+
+/// A planned run: every episode of the plan (what the tables cover, all
+/// shards together) and the part this run drives (its shard's, or all).
+pub struct Part {
+    /// The keys of every planned episode.
+    pub wanted: BTreeSet<EpisodeKey>,
+    /// The episodes this run drives.
+    pub specs: Vec<EpisodeSpec>,
+}
+
+/// [`plan`], and the part of it that shard `part` (all when `None`)
+/// drives; empty when the filter matches nothing.
+pub fn plan_part(
+    suite: &Suite,
+    filter: &Filter,
+    reps: u32,
+    seed: u64,
+    part: Option<Shard>,
+) -> Part {
+    let all = plan(suite, filter, reps, seed);
+    let wanted = all.iter().map(|s| s.key.clone()).collect();
+    let specs = match part {
+        Some(s) => s.of(all),
+        None => all,
+    };
+    Part { wanted, specs }
 }
 
 /// What a run drives and where it files it — the part both runners (one

@@ -115,8 +115,7 @@ fn beside(map: RgbaImage, ego: &Pixmap) -> RgbaImage {
     );
     let mut out = RgbaImage::from_pixel(w, h, image::Rgba([255, 255, 255, 255]));
     image::imageops::replace(&mut out, &map, 0, 0);
-    let win = RgbaImage::from_raw(ego.width(), ego.height(), ego.data().to_vec())
-        .expect("pixmap matches its size");
+    let win = sim::map::image_of(ego);
     image::imageops::replace(&mut out, &win, i64::from(map.width() + 8), 0);
     out
 }

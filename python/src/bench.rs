@@ -59,12 +59,11 @@ impl PyDriver {
         let (mut speed, mut command, mut live) = (vec![0.0; n], vec![2u8; n], vec![false; n]);
         let mut intentions = vec![(1.0, 1.0, 1.0); n];
         let mut expert = vec![(0.0, 0.0, 1.0); n];
-        let image = PIXELS;
         for (k, f) in frames.iter().enumerate() {
             let Some((obs, cmd)) = f else {
                 if self.camera {
-                    rgb.resize(rgb.len() + 3 * image, 0);
-                    seg.resize(seg.len() + image, 0);
+                    rgb.resize(rgb.len() + 3 * PIXELS, 0);
+                    seg.resize(seg.len() + PIXELS, 0);
                 }
                 continue;
             };
@@ -188,7 +187,7 @@ fn plan(
     name: &str,
     dir: PathBuf,
     conditions: Vec<String>,
-    mut traffic: Vec<String>,
+    traffic: Vec<String>,
     routes: Option<(usize, usize)>,
     reps: u32,
     seed: u64,
@@ -196,14 +195,7 @@ fn plan(
 ) -> PyResult<Plan> {
     let bad = |m: String| PyValueError::new_err(m);
     let suite = Suite::named(suite).map_err(|e| bad(e.to_string()))?;
-    if command == "traffic-light" {
-        if traffic.iter().any(|t| !t.eq_ignore_ascii_case("empty")) {
-            return Err(bad(
-                "the Traffic-light benchmark is NoCrash's Empty task only".into(),
-            ));
-        }
-        traffic = vec!["Empty".into()];
-    }
+    let traffic = report::tasks_for(command, traffic).map_err(bad)?;
     if let Some((a, b)) = routes
         && a >= b
     {
@@ -217,15 +209,10 @@ fn plan(
         tasks: traffic,
         routes: routes.map(|(a, b)| a..b),
     };
-    let all = runner::plan(&suite, &filter, reps, seed);
-    if all.is_empty() {
+    let runner::Part { wanted, specs } = runner::plan_part(&suite, &filter, reps, seed, part);
+    if wanted.is_empty() {
         return Err(bad("no episode matches conditions/traffic/routes".into()));
     }
-    let wanted = all.iter().map(|s| s.key.clone()).collect();
-    let specs = match part {
-        Some(s) => s.of(all),
-        None => all,
-    };
     Ok(Plan {
         suite,
         wanted,

@@ -85,6 +85,13 @@ impl CollectConfig {
     pub fn target_frames(&self) -> u64 {
         (self.hours * 3600.0 / FRAME_DT).ceil() as u64
     }
+
+    /// Frames shard `shard` of the collection aims at (its `1/N` share;
+    /// all of them unsharded).
+    pub fn shard_target(&self, shard: Option<Shard>) -> u64 {
+        self.target_frames()
+            .div_ceil(shard.map_or(1, |s| s.count as u64))
+    }
 }
 
 /// Why a collection cannot run.
@@ -346,7 +353,7 @@ pub fn collect_shard(
         done: earlier_episodes(dir, part)?,
         next: 0,
         cutoff: None,
-        target: cfg.target_frames().div_ceil(part.count as u64),
+        target: cfg.shard_target(shard),
         shard: part,
     };
     shared.update();

@@ -246,15 +246,19 @@ impl Canvas {
 
     /// The picture.
     pub fn to_image(&self) -> image::RgbaImage {
-        let mut img =
-            image::RgbaImage::from_raw(self.pm.width(), self.pm.height(), self.pm.data().to_vec())
-                .expect("pixmap matches its size");
-        // tiny-skia stores premultiplied alpha; everything we draw is opaque.
-        for p in img.pixels_mut() {
-            p.0[3] = 255;
-        }
-        img
+        image_of(&self.pm)
     }
+}
+
+/// A drawn pixmap (a map, an ego window) as an RGBA image.
+pub fn image_of(pm: &Pixmap) -> image::RgbaImage {
+    let mut img = image::RgbaImage::from_raw(pm.width(), pm.height(), pm.data().to_vec())
+        .expect("pixmap matches its size");
+    // tiny-skia stores premultiplied alpha; everything we draw is opaque.
+    for p in img.pixels_mut() {
+        p.0[3] = 255;
+    }
+    img
 }
 
 /// Top of the first line of text under the town's name, px.

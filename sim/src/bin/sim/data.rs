@@ -143,10 +143,7 @@ fn parse_inclusive_range<T: std::str::FromStr + PartialOrd + Copy>(
 pub fn run_collect(args: CollectArgs) -> Result<()> {
     let shard = args.shard;
     let (cfg, out, workers) = collect_setup(args);
-    let target = cfg
-        .target_frames()
-        .div_ceil(shard.map_or(1, |s| s.count as u64));
-    let bar = Meter::new("collect", target, "frames");
+    let bar = Meter::new("collect", cfg.shard_target(shard), "frames");
     let first = std::sync::atomic::AtomicBool::new(true);
     let report = sim::collect::collect_shard(&cfg, &out, workers, shard, &|pos, _| {
         bar.set_position(pos);
