@@ -1,5 +1,6 @@
 //! The squeeze network's embeddings of every frame (`P*`, `M*`, `I*`): the
-//! mimic network's targets. They are computed once, in eval mode, with the
+//! mimic network's targets — and its controls for every command, the
+//! control mimic's. They are computed once, in eval mode, with the
 //! squeeze run's weights at the checkpoint picked (by default where early
 //! stopping fired, as in the original), and cached in the squeeze run directory
 //! under the dataset's fingerprint, so a changed dataset or a retrained
@@ -43,7 +44,7 @@ pub fn compute(
         seg: true,
         rgb: false,
     };
-    let (mut ps, mut ms, mut is) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut ps, mut ms, mut is, mut cs) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let all: Vec<usize> = (0..ds.len()).collect();
     for chunk in all.chunks(batch.max(1)) {
         let b = read_batch(ds, &mut readers, chunk, needs)?;
@@ -52,6 +53,11 @@ pub fn compute(
         ps.push(out.p.to_device(Device::Cpu));
         ms.push(out.m.to_device(Device::Cpu));
         is.push(out.i.to_device(Device::Cpu));
+        cs.push(
+            out.branches
+                .to_kind(tch::Kind::Float)
+                .to_device(Device::Cpu),
+        );
         bar.inc(chunk.len() as u64);
     }
     bar.finish();
@@ -59,6 +65,7 @@ pub fn compute(
         p: Tensor::cat(&ps, 0),
         m: Tensor::cat(&ms, 0),
         i: Tensor::cat(&is, 0),
+        c: Some(Tensor::cat(&cs, 0)),
     })
 }
 
@@ -71,9 +78,10 @@ pub fn cache_path(squeeze: &Path, ds: &Dataset, step: u64) -> PathBuf {
 }
 
 /// The embeddings in the cache file `path`, when they are `frames` of
-/// them (`None`: a cache of another dataset's size, to be recomputed). A
-/// damaged file, a missing tensor, or tensors of the wrong kind or shape
-/// are errors naming the file.
+/// them (`None`: a cache of another dataset's size, or one written before
+/// the squeeze network's controls were kept, to be recomputed). A damaged
+/// file, a missing tensor, or tensors of the wrong kind or shape are
+/// errors naming the file.
 pub fn read_cache(path: &Path, frames: usize) -> Result<Option<Embeddings>, Error> {
     let named = crate::archive::load(path).map_err(|e| CheckpointError::UnreadableCache {
         path: path.to_path_buf(),
@@ -100,16 +108,22 @@ pub fn read_cache(path: &Path, frames: usize) -> Result<Option<Embeddings>, Erro
         }
         Ok(t)
     };
+    if !named.iter().any(|(n, _)| n == "c") {
+        return Ok(None);
+    }
+    let branches = crate::model::head::BRANCHES;
+    let c = get("c", branches * 3)?.view([-1, branches, 3]);
     let e = Embeddings {
         p: get("p", crate::model::head::PERCEPTION)?,
         m: get("m", crate::model::head::EMBED)?,
         i: get("i", crate::model::head::EMBED)?,
+        c: Some(c),
     };
     let n = e.p.size()[0];
-    if e.m.size()[0] != n || e.i.size()[0] != n {
+    if e.m.size()[0] != n || e.i.size()[0] != n || e.c.as_ref().is_some_and(|c| c.size()[0] != n) {
         return Err(CheckpointError::UnreadableCache {
             path: path.to_path_buf(),
-            reason: "its three tensors have different frame counts".into(),
+            reason: "its tensors have different frame counts".into(),
         }
         .into());
     }
@@ -150,6 +164,10 @@ pub fn cached(
         return Ok(e);
     }
     let e = compute(&model, ds, config.batch, device, progress)?;
-    checkpoint::save_tensors(&path, &[("p", &e.p), ("m", &e.m), ("i", &e.i)])?;
+    // Controls are stored flat, (N, 12), as 2-D like the embeddings.
+    let c = e.c.as_ref().map(|c| c.view([c.size()[0], -1]));
+    let mut tensors = vec![("p", &e.p), ("m", &e.m), ("i", &e.i)];
+    tensors.extend(c.as_ref().map(|c| ("c", c)));
+    checkpoint::save_tensors(&path, &tensors)?;
     Ok(e)
 }

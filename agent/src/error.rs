@@ -90,14 +90,17 @@ pub enum DataError {
         /// Rows of the embeddings.
         embeddings: usize,
     },
-    /// A mimic network trained without the squeeze network's embeddings.
-    #[error("{path}: the mimic network needs the squeeze network's embeddings")]
+    /// A mimic (or control-mimic) network trained without the squeeze
+    /// network's embeddings (or controls).
+    #[error(
+        "{path}: the mimic and control-mimic networks need the squeeze network's embeddings and controls (--squeeze RUN)"
+    )]
     NeedsEmbeddings {
         /// The run directory.
         path: PathBuf,
     },
     /// Embeddings given to a network that does not mimic.
-    #[error("{path}: only the mimic network uses embeddings")]
+    #[error("{path}: only the mimic and control-mimic networks use a squeeze network's outputs")]
     UnwantedEmbeddings {
         /// The run directory.
         path: PathBuf,

@@ -1,7 +1,9 @@
 //! The original's losses (`sam-driving` `network/loss.py`, `coil_core/train.py`).
 
+use serde::{Deserialize, Serialize};
 use tch::{Device, Kind, Tensor};
 
+use crate::data::FRAMES_PER_HOUR;
 use crate::model::{Output, SPEED_FACTOR};
 
 /// Weights of steer, throttle and brake in the control L1.
@@ -14,6 +16,123 @@ pub const SPEED_WEIGHT: f64 = 0.05;
 pub const MIMIC_WEIGHT: f64 = 0.067;
 /// Weights of the perception, speed and intentions embeddings in it.
 pub const MIMIC_PARTS: [f64; 3] = [0.43, 0.14, 0.43];
+
+/// The mimic loss's weights of the perception, speed and intentions
+/// terms, as the parts of the original's overall [`MIMIC_WEIGHT`]: the
+/// paper's λ' of a term is `0.067 × part` (0.0288, 0.0094, 0.0288 by
+/// default, the paper's "0.03"). Stored as parts so that the default loss
+/// is computed exactly as the original's formula, bit for bit with runs
+/// trained before the weights could be changed; a zero part switches a
+/// term off (the original's `USE_*_REP_LOSS` switches, and the paper's
+/// only-segmentation / only-intentions ablation).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MimicWeights {
+    /// Perception part (λ'₁ / 0.067).
+    pub p: f64,
+    /// Speed part.
+    pub m: f64,
+    /// Intentions part (λ'₂ / 0.067).
+    pub i: f64,
+}
+
+impl Default for MimicWeights {
+    fn default() -> Self {
+        let [p, m, i] = MIMIC_PARTS;
+        Self { p, m, i }
+    }
+}
+
+/// A term of the mimic loss, as `--mimic-terms` names it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum MimicTerm {
+    /// The perception (segmentation) embedding `P`.
+    P,
+    /// The speed embedding `M`.
+    M,
+    /// The intentions embedding `I`.
+    I,
+}
+
+impl MimicWeights {
+    /// The effective weights λ' (what the paper quotes), in P, M, I order.
+    pub fn lambdas(&self) -> [f64; 3] {
+        [self.p, self.m, self.i].map(|w| w * MIMIC_WEIGHT)
+    }
+
+    /// These weights with every term not in `terms` switched off.
+    pub fn only(self, terms: &[MimicTerm]) -> Self {
+        let on = |t| if terms.contains(&t) { 1.0 } else { 0.0 };
+        Self {
+            p: self.p * on(MimicTerm::P),
+            m: self.m * on(MimicTerm::M),
+            i: self.i * on(MimicTerm::I),
+        }
+    }
+
+    /// These weights with the λ' values of `spec` — `p=0.0144,i=0.0576`,
+    /// any of p, m and i, effective weights as the paper quotes them —
+    /// replacing their terms' defaults.
+    pub fn with_lambdas(mut self, spec: &str) -> Result<Self, String> {
+        for part in spec.split(',').map(str::trim).filter(|s| !s.is_empty()) {
+            let Some((key, value)) = part.split_once('=') else {
+                return Err(format!("'{part}': expected TERM=WEIGHT, e.g. p=0.0144"));
+            };
+            let v: f64 = value
+                .trim()
+                .parse()
+                .map_err(|_| format!("'{part}': '{value}' is not a number"))?;
+            if !(v.is_finite() && (0.0..=10.0).contains(&v)) {
+                return Err(format!("'{part}': a weight must be in [0, 10]"));
+            }
+            let slot = match key.trim() {
+                "p" => &mut self.p,
+                "m" => &mut self.m,
+                "i" => &mut self.i,
+                other => return Err(format!("'{other}': the terms are p, m and i")),
+            };
+            *slot = v / MIMIC_WEIGHT;
+        }
+        Ok(self)
+    }
+
+    /// The first weight out of its bounds.
+    pub fn check(&self) -> Result<(), String> {
+        for (name, w) in [("p", self.p), ("m", self.m), ("i", self.i)] {
+            if !(w.is_finite() && (0.0..=1000.0).contains(&w)) {
+                return Err(format!("{name} must be in [0, 1000], found {w}"));
+            }
+        }
+        Ok(())
+    }
+
+    /// Whether a term counts (its weight is not zero), P, M, I.
+    fn on(&self) -> [bool; 3] {
+        [self.p, self.m, self.i].map(|w| w != 0.0)
+    }
+}
+
+/// The mimic term of one training batch: the squeeze network's embeddings
+/// of its frames, the weights, and which frames carry side-task
+/// annotations (`--mimic-hours`; all of them when `None`).
+#[derive(Debug)]
+pub struct MimicBatch<'a> {
+    /// The targets, row by row as the batch's frames.
+    pub targets: &'a Embeddings,
+    /// The terms' weights.
+    pub weights: MimicWeights,
+    /// (N) 1 for a frame whose annotations the loss may use, 0 for one it
+    /// must not (`None`: every frame is annotated).
+    pub annotated: Option<Tensor>,
+}
+
+/// (N) 1.0 where a frame's global index lies in the first `hours` of the
+/// dataset (the collector's order), else 0.0: the frames whose side-task
+/// annotations the `--mimic-hours` ablation keeps.
+pub fn annotated(index: &Tensor, hours: f64) -> Tensor {
+    let limit = (hours * FRAMES_PER_HOUR).round() as i64;
+    index.lt(limit).to_kind(Kind::Float)
+}
 
 /// Targets of one batch.
 #[derive(Debug)]
@@ -37,6 +156,10 @@ pub struct Embeddings {
     pub m: Tensor,
     /// (N, 128) intentions.
     pub i: Tensor,
+    /// (N, 4, 3) the squeeze network's raw steer, throttle and brake for
+    /// every command branch: the control mimic's targets (`None` for a
+    /// cache written before they were kept).
+    pub c: Option<Tensor>,
 }
 
 impl Embeddings {
@@ -58,6 +181,7 @@ impl Embeddings {
             p: pick(&self.p),
             m: pick(&self.m),
             i: pick(&self.i),
+            c: self.c.as_ref().map(pick),
         }
     }
 }
@@ -89,6 +213,35 @@ pub fn control_loss(out: &Output, t: &Targets) -> Tensor {
         * (BRANCH_WEIGHT / n as f64)
 }
 
+/// The control mimic's loss (LBC's whiteboxing): every branch of every
+/// frame learns the squeeze network's controls for that command,
+/// `(1/N) Σ_n Σ_k 0.95 · (0.5|Δsteer| + 0.45|Δthrottle| + 0.05|Δbrake|)`
+/// against `teacher` (N, 4, 3) — the original's control loss with the
+/// branch mask all ones, so each branch learns from every frame where it
+/// learnt from a quarter of them (REACH_GOAL frames included: the teacher
+/// has an answer for every command there too).
+pub fn whitebox_loss(out: &Output, teacher: &Tensor) -> Tensor {
+    let n = out.branches.size()[0];
+    let device = out.branches.device();
+    let w = Tensor::from_slice(&VARIABLE_WEIGHT.map(|x| x as f32)).to_device(device);
+    ((&out.branches - teacher.to_kind(Kind::Float)).abs() * w).sum(Kind::Float)
+        * (BRANCH_WEIGHT / n as f64)
+}
+
+/// The control mimic's whole loss: [`whitebox_loss`] against the squeeze
+/// network's controls + the speed-prediction loss (no expert label, no
+/// embedding term).
+pub fn loss_whitebox(out: &Output, t: &Targets, teacher: &Tensor) -> Loss {
+    let control = whitebox_loss(out, teacher);
+    let speed = speed_loss(out, t);
+    Loss {
+        control: control.double_value(&[]),
+        speed: speed.double_value(&[]),
+        mimic: 0.0,
+        total: &control + &speed,
+    }
+}
+
 /// (N) branch indices (−1 for none) → (N, k) one-hot rows.
 pub fn branch_mask(branch: &Tensor, k: i64) -> Tensor {
     let b = branch.to_kind(Kind::Int64);
@@ -108,24 +261,72 @@ pub fn speed_loss(out: &Output, t: &Targets) -> Tensor {
 /// `0.067 (0.43 ‖P−P*‖² + 0.14 ‖M−M*‖² + 0.43 ‖I−I*‖²)`, each squared norm
 /// summed over the embedding and averaged over the batch.
 pub fn mimic_loss(out: &Output, e: &Embeddings) -> Tensor {
-    let sq = |a: &Tensor, b: &Tensor| {
-        (a - b)
-            .square()
-            .sum_dim_intlist(1, false, Kind::Float)
-            .mean(Kind::Float)
-    };
-    let [wp, wm, wi] = MIMIC_PARTS;
-    (sq(&out.p, &e.p) * wp + sq(&out.m, &e.m) * wm + sq(&out.i, &e.i) * wi) * MIMIC_WEIGHT
+    weighted_mimic_loss(out, e, &MimicWeights::default(), None)
 }
 
-/// The whole loss: control + speed (+ mimic when targets are given).
+/// `0.067 (w_p ‖P−P*‖² + w_m ‖M−M*‖² + w_i ‖I−I*‖²)`, each squared norm
+/// summed over the embedding and averaged over the batch's annotated
+/// frames (`annotated`, (N) of 0/1; all frames when `None`; 0 when none
+/// is). A term of weight 0 is left out of the graph, so it gives its
+/// embedding's layers no gradient at all.
+///
+/// Averaging over the annotated frames, not the whole batch, is our
+/// choice (the paper does not say): the weight λ' keeps its meaning per
+/// annotated frame when fewer hours are annotated.
+pub fn weighted_mimic_loss(
+    out: &Output,
+    e: &Embeddings,
+    w: &MimicWeights,
+    annotated: Option<&Tensor>,
+) -> Tensor {
+    let sq = |a: &Tensor, b: &Tensor| {
+        let rows = (a - b).square().sum_dim_intlist(1, false, Kind::Float);
+        match annotated {
+            None => rows.mean(Kind::Float),
+            Some(mask) => (rows * mask).sum(Kind::Float) / mask.sum(Kind::Float).clamp_min(1.0),
+        }
+    };
+    let terms = [
+        (&out.p, &e.p, w.p),
+        (&out.m, &e.m, w.m),
+        (&out.i, &e.i, w.i),
+    ];
+    let mut sum: Option<Tensor> = None;
+    for (a, b, weight) in terms {
+        if weight == 0.0 {
+            continue;
+        }
+        let t = sq(a, b) * weight;
+        sum = Some(match sum {
+            None => t,
+            Some(s) => s + t,
+        });
+    }
+    match sum {
+        Some(s) => s * MIMIC_WEIGHT,
+        None => Tensor::zeros([], (Kind::Float, out.p.device())),
+    }
+}
+
+/// The whole loss: control + speed (+ mimic, with the original's weights,
+/// when targets are given).
 pub fn loss(out: &Output, t: &Targets, mimic: Option<&Embeddings>) -> Loss {
+    let batch = mimic.map(|targets| MimicBatch {
+        targets,
+        weights: MimicWeights::default(),
+        annotated: None,
+    });
+    loss_mimicking(out, t, batch.as_ref())
+}
+
+/// The whole loss: control + speed (+ the mimic term of `mimic`).
+pub fn loss_mimicking(out: &Output, t: &Targets, mimic: Option<&MimicBatch>) -> Loss {
     let control = control_loss(out, t);
     let speed = speed_loss(out, t);
     let mut total = &control + &speed;
     let mut mimic_v = 0.0;
-    if let Some(e) = mimic {
-        let m = mimic_loss(out, e);
+    if let Some(b) = mimic {
+        let m = weighted_mimic_loss(out, b.targets, &b.weights, b.annotated.as_ref());
         mimic_v = m.double_value(&[]);
         total += m;
     }
@@ -188,8 +389,14 @@ impl ValSums {
 }
 
 /// The validation terms of one batch (`coil_core/validate.py`): unlike the
-/// training loss, no variable, branch or embedding weights.
-pub fn validation(out: &Output, t: &Targets, mimic: Option<&Embeddings>) -> ValSums {
+/// training loss, no variable, branch or embedding weights — but only the
+/// mimic terms `weights` switches on count.
+pub fn validation(
+    out: &Output,
+    t: &Targets,
+    mimic: Option<&Embeddings>,
+    weights: &MimicWeights,
+) -> ValSums {
     let k = out.branches.size()[1];
     let mask = branch_mask(&t.branch, k).to_kind(Kind::Float);
     let diff = (&out.branches.to_kind(Kind::Float) - t.controls.to_kind(Kind::Float).unsqueeze(1))
@@ -221,7 +428,8 @@ pub fn validation(out: &Output, t: &Targets, mimic: Option<&Embeddings>) -> ValS
                 .sum(Kind::Float)
                 .double_value(&[])
         };
-        s.mimic = (sq(&out.p, &e.p) + sq(&out.m, &e.m) + sq(&out.i, &e.i)) / 3.0;
+        let [p, m, i] = weights.on().map(|on| if on { 1.0 } else { 0.0 });
+        s.mimic = (sq(&out.p, &e.p) * p + sq(&out.m, &e.m) * m + sq(&out.i, &e.i) * i) / 3.0;
     }
     s
 }

@@ -6,7 +6,8 @@ use std::path::PathBuf;
 
 use agent::data::Dataset;
 use agent::embed;
-use agent::model::Arch;
+use agent::loss::MimicTerm;
+use agent::model::{Arch, IntentionSet};
 use agent::speed::{self, Precision};
 use agent::train::{self, MimicTargets, NetKind, Options, Pick, Profile, TrainConfig};
 use anyhow::{Context, Result, bail};
@@ -158,7 +159,7 @@ enum Cmd {
 
 #[derive(Args)]
 struct TrainArgs {
-    /// squeeze, mimic or sam-nm.
+    /// squeeze, mimic, sam-nm, cilrs, control-mimic or res-nm.
     #[arg(value_enum)]
     net: NetKind,
     /// Training dataset (a `sim collect` directory).
@@ -210,6 +211,27 @@ struct TrainArgs {
     /// start the backbones from.
     #[arg(long)]
     pretrained: Option<PathBuf>,
+    /// Squeeze network only: the stop intentions it is given, `all` or a
+    /// comma-separated subset of light, vehicle, pedestrian (the others are
+    /// removed from the network). The paper's supplementary ablation.
+    #[arg(long, default_value = "all")]
+    intentions: IntentionSet,
+    /// Mimic network only: the mimic-loss terms kept, of p (perception /
+    /// segmentation), m (speed), i (intentions); the others get weight 0.
+    /// Only p,m or only i,m are the paper's Table 5.
+    #[arg(long, value_enum, value_delimiter = ',')]
+    mimic_terms: Vec<MimicTerm>,
+    /// Mimic network only: effective weights λ' of the terms, e.g.
+    /// `p=0.0144,i=0.0576` (defaults: the original's p=0.0288, m=0.0094,
+    /// i=0.0288, the paper's "0.03"); the paper's λ' ablation halves and
+    /// doubles p and i.
+    #[arg(long)]
+    mimic_weights: Option<String>,
+    /// Mimic network only: the mimic loss sees the first H hours of the
+    /// training data, the control loss all of them (0 = SAM-NM's loss; the
+    /// paper's annotation ablation uses 5 and 7 of 10).
+    #[arg(long)]
+    mimic_hours: Option<f64>,
 }
 
 fn main() -> Result<()> {
@@ -335,6 +357,30 @@ fn train_cmd(a: TrainArgs, device: tch::Device) -> Result<()> {
     };
     tracing::info!(precision = ?cfg.precision, "numeric format");
     cfg.pretrained = a.pretrained;
+    cfg.intentions = a.intentions;
+    if let Some(spec) = &a.mimic_weights {
+        cfg.mimic_weights = cfg
+            .mimic_weights
+            .with_lambdas(spec)
+            .map_err(|e| anyhow::anyhow!("--mimic-weights {e}"))?;
+    }
+    if !a.mimic_terms.is_empty() {
+        cfg.mimic_weights = cfg.mimic_weights.only(&a.mimic_terms);
+    }
+    cfg.mimic_hours = a.mimic_hours;
+    if let Err((field, why)) = cfg.check() {
+        bail!("--{}: {why}", field.replace('_', "-"));
+    }
+    if cfg.net.mimics() {
+        let [p, m, i] = cfg.mimic_weights.lambdas();
+        tracing::info!(
+            p = format!("{p:.4}"),
+            m = format!("{m:.4}"),
+            i = format!("{i:.4}"),
+            hours = ?cfg.mimic_hours,
+            "mimic loss weights λ'"
+        );
+    }
     let data = Dataset::open(&a.data, cfg.hours)?;
     let val = a
         .val
@@ -350,17 +396,23 @@ fn train_cmd(a: TrainArgs, device: tch::Device) -> Result<()> {
         cfg.net
     );
     let mimic = match (cfg.net, &a.squeeze) {
-        (NetKind::Mimic, Some(sq)) => Some(MimicTargets {
+        (NetKind::Mimic | NetKind::ControlMimic, Some(sq)) => Some(MimicTargets {
             train: embed::cached(sq, a.squeeze_checkpoint, &data, device, true)?,
+            // The control mimic validates on the expert's labels, as every
+            // network does; only the mimic network's score has a mimic term.
             val: val
                 .as_ref()
+                .filter(|_| cfg.net == NetKind::Mimic)
                 .map(|v| embed::cached(sq, a.squeeze_checkpoint, v, device, true))
                 .transpose()?,
         }),
-        (NetKind::Mimic, None) => {
-            bail!("train mimic needs --squeeze RUN (a trained squeeze run directory)")
+        (NetKind::Mimic | NetKind::ControlMimic, None) => {
+            bail!(
+                "train {:?} needs --squeeze RUN (a trained squeeze run directory)",
+                cfg.net
+            )
         }
-        (_, Some(_)) => bail!("--squeeze is only for train mimic"),
+        (_, Some(_)) => bail!("--squeeze is only for train mimic and train control-mimic"),
         _ => None,
     };
     let opts = Options {
@@ -533,10 +585,11 @@ fn bench_cmd(
         "{:<9} {:<6} {:>15} {:>22}",
         "network", "format", "train step ms", "(fwd / bwd / adam)"
     );
-    let archs = [Arch::Squeeze, Arch::Mimic, Arch::Single];
+    let archs = [Arch::Squeeze, Arch::Mimic, Arch::Single, Arch::ResNm];
     let config = |arch| agent::model::ModelConfig {
         arch,
         backbone: cfg.backbone,
+        intentions: Default::default(),
     };
     for arch in archs {
         for &p in precisions {

@@ -126,7 +126,7 @@ impl Policy {
                     ),
                 }
             }
-            Arch::Mimic | Arch::Single => {
+            Arch::Mimic | Arch::Single | Arch::ResNm => {
                 let rgb = cams
                     .iter()
                     .map(|c| c.rgb.as_slice())

@@ -33,7 +33,7 @@ pub fn random_input(arch: Arch, n: i64, device: Device) -> Input {
             speed: Tensor::rand([n], (Kind::Float, device)) * 10.0,
             intentions: Some(Tensor::rand([n, 3], (Kind::Float, device))),
         },
-        Arch::Mimic | Arch::Single => Input {
+        Arch::Mimic | Arch::Single | Arch::ResNm => Input {
             seg: None,
             rgb: Some(Tensor::randint(256, [n, 3, h, w], opts)),
             speed: Tensor::rand([n], (Kind::Float, device)) * 10.0,
@@ -99,6 +99,7 @@ pub fn train_step(
         p: Tensor::rand([n, 512], (kind, device)),
         m: Tensor::rand([n, 128], (kind, device)),
         i: Tensor::rand([n, 128], (kind, device)),
+        c: None,
     });
     let sync = || {
         if let Device::Cuda(i) = device {

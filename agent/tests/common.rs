@@ -17,6 +17,7 @@ pub fn tiny_model(arch: Arch) -> ModelConfig {
     ModelConfig {
         arch,
         backbone: tiny(),
+        intentions: Default::default(),
     }
 }
 

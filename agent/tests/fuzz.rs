@@ -54,7 +54,11 @@ fn resume(path: &Path) -> Result<(), agent::Error> {
 /// An embedding cache of `n` frames written as `embed` writes it.
 fn cache(path: &Path, n: i64) {
     let t = |w| Tensor::ones([n, w], (Kind::Float, Device::Cpu));
-    checkpoint::save_tensors(path, &[("p", t(512)), ("m", t(128)), ("i", t(128))]).unwrap();
+    checkpoint::save_tensors(
+        path,
+        &[("p", t(512)), ("m", t(128)), ("i", t(128)), ("c", t(12))],
+    )
+    .unwrap();
 }
 
 proptest! {
@@ -128,7 +132,7 @@ proptest! {
         let path = dir.path().join("0000-step10.ot");
         if narrow {
             let t = Tensor::ones([n, 3], (Kind::Float, Device::Cpu));
-            checkpoint::save_tensors(&path, &[("p", &t), ("m", &t), ("i", &t)]).unwrap();
+            checkpoint::save_tensors(&path, &[("p", &t), ("m", &t), ("i", &t), ("c", &t)]).unwrap();
         } else {
             cache(&path, n);
         }
@@ -165,4 +169,9 @@ fn a_cache_of_the_right_size_reads_back_and_one_of_another_size_is_recomputed() 
         3
     );
     assert!(agent::embed::read_cache(&path, 4).unwrap().is_none());
+    // A cache written before the squeeze network's controls were kept is
+    // recomputed too (the control mimic needs them).
+    let t = |w| Tensor::ones([3, w], (Kind::Float, Device::Cpu));
+    checkpoint::save_tensors(&path, &[("p", t(512)), ("m", t(128)), ("i", t(128))]).unwrap();
+    assert!(agent::embed::read_cache(&path, 3).unwrap().is_none());
 }

@@ -156,6 +156,7 @@ fn mimic_loss_by_hand_and_zero_when_embeddings_match() {
         p: Tensor::zeros([1, 512], (Kind::Float, Device::Cpu)),
         m: Tensor::zeros([1, 128], (Kind::Float, Device::Cpu)),
         i: Tensor::zeros([1, 128], (Kind::Float, Device::Cpu)),
+        c: None,
     };
     // 0.067 (0.43 · 512 + 0.14 · 128 · 4).
     let expected = 0.067 * (0.43 * 512.0 + 0.14 * 512.0);
@@ -170,6 +171,7 @@ fn mimic_loss_by_hand_and_zero_when_embeddings_match() {
         p: o.p.detach(),
         m: o.m.detach(),
         i: o.i.detach(),
+        c: None,
     };
     assert_eq!(loss::mimic_loss(&o, &same).double_value(&[]), 0.0);
 }
@@ -204,6 +206,7 @@ fn gradients_reach_both_resnets_of_the_mimic_network() {
         p: Tensor::rand([4, 512], (Kind::Float, Device::Cpu)),
         m: Tensor::rand([4, 128], (Kind::Float, Device::Cpu)),
         i: Tensor::rand([4, 128], (Kind::Float, Device::Cpu)),
+        c: None,
     };
     loss::loss(&out, &random_targets(4, Device::Cpu), Some(&e))
         .total
@@ -271,6 +274,7 @@ fn a_batched_pass_gives_each_row_what_it_gives_alone() {
                 depth: Depth::ResNet18,
                 width: 0.25,
             },
+            intentions: Default::default(),
         };
         let mut m = Model::new(config, Device::Cpu, 6);
         m.net.fold(Kind::Float);

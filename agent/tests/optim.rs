@@ -38,6 +38,7 @@ fn sized_loss(arch: Arch, net: &agent::model::Network, seed: i64, n: i64) -> Ten
         p: Tensor::rand([n, 512], (Kind::Float, DEV)),
         m: Tensor::rand([n, 128], (Kind::Float, DEV)),
         i: Tensor::rand([n, 128], (Kind::Float, DEV)),
+        c: None,
     });
     tch::manual_seed(seed + 1000);
     loss::loss(&net.forward_t(&input, true), &targets, emb.as_ref()).total

@@ -22,7 +22,7 @@ const DEFAULT_BATCH: usize = 32;
 #[derive(Parser)]
 #[command(
     name = "bench",
-    about = "NoCrash, Traffic-light, Traffic-school and CoRL2017 in closed loop"
+    about = "NoCrash, Traffic-light, Traffic-school and CoRL2017 (CARLA's and SAM's) in closed loop"
 )]
 struct Cli {
     #[command(subcommand)]
@@ -39,6 +39,11 @@ enum Cmd {
     TrafficSchool(RunArgs),
     /// CoRL2017: straight, one turn, navigation, navigation with traffic.
     Corl2017(RunArgs),
+    /// CoRL2017 as the SAM repository runs it: navigation without and with
+    /// traffic ("Static" / "Dynamic"), 5 km/h + 10 s timeouts (the
+    /// paper's supplementary Table 6).
+    #[command(name = "corl2017-sam")]
+    Corl2017Sam(RunArgs),
     /// Tables of every driver under a results directory, with the paper's numbers.
     Report {
         /// The results directory (`results/`).
@@ -61,7 +66,7 @@ struct RunArgs {
     /// expert (the privileged ceiling; the default until the shipped SAM
     /// drives, see the README); a shipped network (sam, sam-nm, squeeze:
     /// models/*-cpu); or your own run, squeeze:RUN_DIR, mimic:RUN_DIR,
-    /// sam-nm:RUN_DIR, cilrs:RUN_DIR or net:RUN_DIR, with @stale (default), @best or @last
+    /// sam-nm:RUN_DIR, cilrs:RUN_DIR, control-mimic:RUN_DIR, res-nm:RUN_DIR or net:RUN_DIR, with @stale (default), @best or @last
     /// for the checkpoint.
     #[arg(long, default_value = "expert")]
     driver: DriverSpec,
@@ -142,6 +147,7 @@ fn main() -> Result<()> {
         }
         Cmd::TrafficSchool(a) => run_suite("nocrash", a, "traffic-school"),
         Cmd::Corl2017(a) => run_suite("corl2017", a, "corl2017"),
+        Cmd::Corl2017Sam(a) => run_suite("corl2017-sam", a, "corl2017-sam"),
         Cmd::Report { dir, out } => write_report(&dir, out.as_deref()),
     }
 }

@@ -210,6 +210,14 @@ fn suites_are_checked_with_file_and_place() {
     assert_eq!(runner::plan(&nc, &Filter::default(), 1, 0).len(), 900);
     let corl = Suite::named("corl2017").unwrap();
     assert_eq!(runner::plan(&corl, &Filter::default(), 1, 0).len(), 1200);
+    // SAM's CoRL suites: navigation without and with traffic only,
+    // 25 routes × (4 + 2 + 4 + 2 weathers) × 2, and half CARLA's speed.
+    let sam = Suite::named("corl2017-sam").unwrap();
+    assert_eq!(runner::plan(&sam, &Filter::default(), 1, 0).len(), 600);
+    let km = 1.5;
+    assert_eq!(sam.benchmark.timeout.seconds(km * 1000.0), 1090.0);
+    assert_eq!(corl.benchmark.timeout.seconds(km * 1000.0), 550.0);
+    assert!(!sam.benchmark.collisions_end_episode);
 }
 
 #[test]

@@ -21,6 +21,10 @@ pub struct PublishedTables {
     pub traffic_light: Vec<Published>,
     /// Traffic-school (12 cells + Mean).
     pub traffic_school: Vec<Published>,
+    /// The supplementary material's CARLA benchmark (Table 6): CoRL2017 as
+    /// the SAM repository runs it, Static / Dynamic per condition (8 cells
+    /// + Mean), the `corl2017-sam` suite's columns.
+    pub corl2017_sam: Vec<Published>,
 }
 
 /// Parses the file compiled into the binary.
@@ -43,7 +47,13 @@ mod tests {
         assert!(t.nocrash.iter().all(|r| r.cells.len() == 13));
         assert!(t.traffic_school.iter().all(|r| r.cells.len() == 13));
         assert!(t.traffic_light.iter().all(|r| r.cells.len() == 5));
-        for list in [&t.nocrash, &t.traffic_school, &t.traffic_light] {
+        assert!(t.corl2017_sam.iter().all(|r| r.cells.len() == 9));
+        for list in [
+            &t.nocrash,
+            &t.traffic_school,
+            &t.traffic_light,
+            &t.corl2017_sam,
+        ] {
             let names: std::collections::BTreeSet<_> = list.iter().map(|r| &r.name).collect();
             assert_eq!(names.len(), list.len(), "a row name repeats");
         }
@@ -64,5 +74,14 @@ mod tests {
         assert_eq!(row("Multi-task (paper)").cells[12], "–");
         assert_eq!(row("LBC (paper)").cells[2], "95 ± 2");
         assert_eq!(row("LBC (paper)").cells[12], "96 ± 0.6");
+        // Table 6: SAM, New town, Dynamic; CILRS's mean.
+        let corl = |name: &str| {
+            t.corl2017_sam
+                .iter()
+                .find(|r| r.name == name)
+                .unwrap_or_else(|| panic!("no row {name}"))
+        };
+        assert_eq!(corl("SAM (paper)").cells[5], "92");
+        assert_eq!(corl("CILRS (paper)").cells[8], "87");
     }
 }

@@ -33,7 +33,7 @@ pub fn scores_of(command: &str) -> (&'static [Score], &'static [&'static str]) {
     match command {
         "traffic-light" => (&[Score::TrafficLight], &["Empty"]),
         "traffic-school" => (&[Score::TrafficSchool, Score::NoCrash], &[]),
-        "corl2017" => (&[Score::Success], &[]),
+        "corl2017" | "corl2017-sam" => (&[Score::Success], &[]),
         _ => (&[Score::NoCrash], &[]),
     }
 }
@@ -151,6 +151,7 @@ pub fn report(dir: &Path) -> Result<String, ReportError> {
             vec![Score::NoCrash, Score::TrafficLight, Score::TrafficSchool],
         ),
         ("corl2017", vec![Score::Success]),
+        ("corl2017-sam", vec![Score::Success]),
     ] {
         let runs = runs_of(&dir.join(name))?;
         if runs.is_empty() {
@@ -164,6 +165,9 @@ pub fn report(dir: &Path) -> Result<String, ReportError> {
                 Score::NoCrash => (&[], published::rows(&published.nocrash)),
                 Score::TrafficLight => (&["Empty"], published::rows(&published.traffic_light)),
                 Score::TrafficSchool => (&[], published::rows(&published.traffic_school)),
+                Score::Success if name == "corl2017-sam" => {
+                    (&[], published::rows(&published.corl2017_sam))
+                }
                 Score::Success => (&[], vec![]),
             };
             md += &table::table(&suite, score, tasks, &runs).markdown(&extra);

@@ -37,6 +37,7 @@ _SUITES = {
     "traffic-light": "nocrash",
     "traffic-school": "nocrash",
     "corl2017": "corl2017",
+    "corl2017-sam": "corl2017-sam",
 }
 
 
@@ -107,7 +108,7 @@ def run(policy, benchmark="nocrash", *, name="python", results="results",
         workers=None, batched=False, camera=True, privileged=False,
         videos="failures", shard=None):
     """Scores ``policy`` on ``benchmark`` (``nocrash``, ``traffic-light``,
-    ``traffic-school`` or ``corl2017``) as ``bench <benchmark> --driver``
+    ``traffic-school``, ``corl2017`` or ``corl2017-sam``) as ``bench <benchmark> --driver``
     would, filing its episodes under ``results/<suite>/<name>/``.
 
     ``conditions`` and ``traffic`` filter by name (lists or

@@ -8,7 +8,7 @@ use sim::suite::PoseLists;
 #[test]
 fn every_suite_pair_has_a_route() {
     let mut counted = 0;
-    for suite in ["nocrash", "corl2017"] {
+    for suite in ["nocrash", "corl2017", "corl2017-sam"] {
         let lists = PoseLists::load(&sim::assets::suite_path(suite)).unwrap();
         for (town, tasks) in &lists.poses {
             let t = Town::load(sim::assets::town_path(town)).unwrap();
@@ -24,5 +24,6 @@ fn every_suite_pair_has_a_route() {
             }
         }
     }
-    assert_eq!(counted, 2 * 25 + 2 * 3 * 25);
+    // NoCrash: one list per town; CoRL2017: three; its SAM version: one.
+    assert_eq!(counted, 2 * 25 + 2 * 3 * 25 + 2 * 25);
 }

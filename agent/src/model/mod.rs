@@ -6,11 +6,13 @@
 //! RGB / 255, speed / 12), so training and driving cannot disagree.
 
 pub mod head;
+pub mod intention_set;
 pub mod resnet;
 
 use serde::{Deserialize, Serialize};
 use tch::{Device, Kind, Tensor, nn};
 
+pub use intention_set::IntentionSet;
 pub use resnet::{Backbone, Depth, ResNet};
 
 use head::{EMBED, Head, Mlp2, PERCEPTION};
@@ -31,6 +33,11 @@ pub enum Arch {
     /// RGB and speed, one ResNet and no intentions embedding: CILRS
     /// (Codevilla et al., 2019), the paper's main comparable baseline.
     Single,
+    /// RGB and speed, one (deeper) ResNet whose 640-vector is split into
+    /// the perception (512) and intentions (128) embeddings the mimic
+    /// network's head takes: Res101-NM, the single-ResNet no-mimicking
+    /// baseline with about the parameters of SAM's two ResNets.
+    ResNm,
 }
 
 impl Arch {
@@ -47,6 +54,10 @@ pub struct ModelConfig {
     pub arch: Arch,
     /// Backbone depth and width.
     pub backbone: Backbone,
+    /// The stop intentions a squeeze network is given (all three unless an
+    /// ablation says otherwise; other architectures take none).
+    #[serde(default)]
+    pub intentions: IntentionSet,
 }
 
 /// One batch of network inputs, as stored: labels (N, 88, 200) u8, RGB
@@ -112,6 +123,7 @@ enum Perception {
     Squeeze {
         seg: ResNet,
         intentions: Mlp2,
+        kept: IntentionSet,
     },
     Mimic {
         perception: ResNet,
@@ -119,6 +131,9 @@ enum Perception {
     },
     Single {
         perception: ResNet,
+    },
+    ResNm {
+        rgb: ResNet,
     },
 }
 
@@ -137,7 +152,8 @@ impl Network {
         let perception = match config.arch {
             Arch::Squeeze => Perception::Squeeze {
                 seg: ResNet::new(&p / "seg", bb, CLASSES, PERCEPTION),
-                intentions: Mlp2::new(&p / "intentions", 3),
+                intentions: Mlp2::new(&p / "intentions", config.intentions.width()),
+                kept: config.intentions,
             },
             Arch::Mimic => Perception::Mimic {
                 perception: ResNet::new(&p / "rgb_perception", bb, 3, PERCEPTION),
@@ -145,6 +161,9 @@ impl Network {
             },
             Arch::Single => Perception::Single {
                 perception: ResNet::new(&p / "rgb_perception", bb, 3, PERCEPTION),
+            },
+            Arch::ResNm => Perception::ResNm {
+                rgb: ResNet::new(&p / "rgb", bb, 3, PERCEPTION + EMBED),
             },
         };
         let intentions = if config.arch == Arch::Single {
@@ -183,6 +202,7 @@ impl Network {
                 intentions.fold(kind);
             }
             Perception::Single { perception } => perception.fold(kind),
+            Perception::ResNm { rgb } => rgb.fold(kind),
         }
     }
 
@@ -195,7 +215,7 @@ impl Network {
     }
 
     /// An eval-mode pass that also returns each backbone's output of
-    /// `layer` (1–4), named ("seg"; "perception", "intentions"), for
+    /// `layer` (1–4), named ("seg"; "perception", "intentions"; "rgb"), for
     /// Grad-CAM (`crate::saliency`): the unfolded weights, in the graph.
     /// A layer the backbones do not have gives no maps.
     ///
@@ -230,14 +250,18 @@ impl Network {
         let kind = self.head_kind();
         let speed = (input.speed.to_kind(kind) / SPEED_FACTOR).unsqueeze(1);
         let (p, i) = match &self.perception {
-            Perception::Squeeze { seg, intentions } => {
+            Perception::Squeeze {
+                seg,
+                intentions,
+                kept,
+            } => {
                 let labels = input.seg.as_ref().expect("the squeeze network needs seg");
                 let ints = input
                     .intentions
                     .as_ref()
                     .expect("the squeeze network needs intentions");
                 let p = backbone("seg", seg, &one_hot(labels).to_kind(kind));
-                (p, intentions.forward(&ints.to_kind(kind)))
+                (p, intentions.forward(&kept.select(ints).to_kind(kind)))
             }
             Perception::Mimic {
                 perception,
@@ -256,6 +280,15 @@ impl Network {
                 let p = backbone("perception", perception, &x);
                 let none = Tensor::zeros([p.size()[0], 0], (kind, p.device()));
                 (p, none)
+            }
+            Perception::ResNm { rgb: net } => {
+                let rgb = input.rgb.as_ref().expect("Res-NM needs rgb");
+                let x = rgb.to_kind(kind) / 255.0;
+                let both = backbone("rgb", net, &x);
+                (
+                    both.narrow(1, 0, PERCEPTION),
+                    both.narrow(1, PERCEPTION, EMBED),
+                )
             }
         };
         let h = self.head.forward_t(&p, &i, &speed, train);
@@ -317,7 +350,7 @@ impl Model {
                 path: path.to_path_buf(),
                 reason: e,
             })?;
-        let prefixes = ["seg.", "rgb_perception.", "rgb_intentions."];
+        let prefixes = ["seg.", "rgb_perception.", "rgb_intentions.", "rgb."];
         let mut vars = self.vs.variables();
         let mut copied = 0;
         for (name, src) in &named {

@@ -4,20 +4,36 @@ use serde::{Deserialize, Serialize};
 use tch::nn::{self, ModuleT};
 use tch::{Kind, Tensor};
 
-/// ResNet depth: the number of basic blocks per stage.
+/// ResNet depth: the number of blocks per stage, and their kind.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Depth {
-    /// Stages of 2, 2, 2, 2 blocks.
+    /// Stages of 2, 2, 2, 2 basic blocks.
     ResNet18,
-    /// Stages of 3, 4, 6, 3 blocks (the paper's).
+    /// Stages of 3, 4, 6, 3 basic blocks (the paper's).
     ResNet34,
+    /// Stages of 3, 4, 6, 3 bottleneck blocks (the CPU profile's Res-NM:
+    /// at a quarter width about the parameters of two quarter-width
+    /// ResNet18s, as ResNet101 is of two ResNet34s).
+    ResNet50,
+    /// Stages of 3, 4, 23, 3 bottleneck blocks (the paper's Res101-NM).
+    ResNet101,
 }
 
 impl Depth {
     fn blocks(self) -> [usize; 4] {
         match self {
             Depth::ResNet18 => [2, 2, 2, 2],
-            Depth::ResNet34 => [3, 4, 6, 3],
+            Depth::ResNet34 | Depth::ResNet50 => [3, 4, 6, 3],
+            Depth::ResNet101 => [3, 4, 23, 3],
+        }
+    }
+
+    /// Output channels of a block per channel of its stage's width: 1 for
+    /// basic blocks, 4 for bottlenecks (torchvision's `expansion`).
+    pub fn expansion(self) -> i64 {
+        match self {
+            Depth::ResNet18 | Depth::ResNet34 => 1,
+            Depth::ResNet50 | Depth::ResNet101 => 4,
         }
     }
 }
@@ -130,18 +146,23 @@ impl Folded {
     }
 }
 
-/// A basic block's convolutions with their batch norms folded in.
+/// A block's convolutions with their batch norms folded in.
 #[derive(Debug)]
 struct FoldedBlock {
-    conv1: Folded,
-    conv2: Folded,
+    convs: Vec<Folded>,
     down: Option<Folded>,
 }
 
 impl FoldedBlock {
     fn forward(&self, xs: &Tensor) -> Tensor {
-        let y = self.conv1.forward(xs).relu();
-        let y = self.conv2.forward(&y);
+        let last = self.convs.len() - 1;
+        let mut y = xs.shallow_clone();
+        for (k, c) in self.convs.iter().enumerate() {
+            y = c.forward(&y);
+            if k < last {
+                y = y.relu();
+            }
+        }
         let skip = match &self.down {
             Some(d) => d.forward(xs),
             None => xs.shallow_clone(),
@@ -150,50 +171,93 @@ impl FoldedBlock {
     }
 }
 
+/// One convolution and the batch norm after it, with the conv's stride
+/// and padding.
 #[derive(Debug)]
-struct BasicBlock {
-    conv1: nn::Conv2D,
-    bn1: nn::BatchNorm,
-    conv2: nn::Conv2D,
-    bn2: nn::BatchNorm,
-    down: Option<(nn::Conv2D, nn::BatchNorm)>,
+struct ConvBn {
+    conv: nn::Conv2D,
+    bn: nn::BatchNorm,
     stride: i64,
+    padding: i64,
 }
 
-impl BasicBlock {
-    fn new(p: nn::Path, cin: i64, cout: i64, stride: i64) -> Self {
-        let down = (stride != 1 || cin != cout).then(|| {
-            (
-                conv(&p / "downsample" / "0", cin, cout, 1, stride, 0),
-                bn(&p / "downsample" / "1", cout),
-            )
-        });
+impl ConvBn {
+    /// `conv{k}` / `bn{k}` under `p`, torchvision's names.
+    fn new(p: &nn::Path, k: usize, cin: i64, cout: i64, size: i64, stride: i64) -> Self {
+        let padding = size / 2;
         Self {
-            conv1: conv(&p / "conv1", cin, cout, 3, stride, 1),
-            bn1: bn(&p / "bn1", cout),
-            conv2: conv(&p / "conv2", cout, cout, 3, 1, 1),
-            bn2: bn(&p / "bn2", cout),
-            down,
+            conv: conv(p / format!("conv{k}"), cin, cout, size, stride, padding),
+            bn: bn(p / format!("bn{k}"), cout),
             stride,
+            padding,
         }
+    }
+
+    fn folded(&self, kind: Kind) -> Folded {
+        Folded::new(&self.conv, &self.bn, self.stride, self.padding, kind)
+    }
+
+    fn forward_t(&self, xs: &Tensor, train: bool) -> Tensor {
+        xs.apply(&self.conv).apply_t(&self.bn, train)
+    }
+}
+
+/// A residual block: torchvision's basic block (3×3, 3×3) or bottleneck
+/// (1×1, 3×3 with the stride, 1×1 to 4× the width), with ReLUs between
+/// its convolutions and after the skip sum.
+#[derive(Debug)]
+struct Block {
+    convs: Vec<ConvBn>,
+    down: Option<ConvBn>,
+}
+
+impl Block {
+    /// A block of `depth`'s kind from `cin` channels to a stage of width
+    /// `width` (`width × expansion` out).
+    fn new(p: nn::Path, depth: Depth, cin: i64, width: i64, stride: i64) -> Self {
+        let cout = width * depth.expansion();
+        // The shortcut first: variables are drawn from the seeded
+        // generator in creation order, and this is the order runs were
+        // initialised in before bottlenecks existed.
+        let down = (stride != 1 || cin != cout).then(|| ConvBn {
+            conv: conv(&p / "downsample" / "0", cin, cout, 1, stride, 0),
+            bn: bn(&p / "downsample" / "1", cout),
+            stride,
+            padding: 0,
+        });
+        let convs = if depth.expansion() == 1 {
+            vec![
+                ConvBn::new(&p, 1, cin, width, 3, stride),
+                ConvBn::new(&p, 2, width, width, 3, 1),
+            ]
+        } else {
+            vec![
+                ConvBn::new(&p, 1, cin, width, 1, 1),
+                ConvBn::new(&p, 2, width, width, 3, stride),
+                ConvBn::new(&p, 3, width, cout, 1, 1),
+            ]
+        };
+        Self { convs, down }
     }
 
     fn folded(&self, kind: Kind) -> FoldedBlock {
         FoldedBlock {
-            conv1: Folded::new(&self.conv1, &self.bn1, self.stride, 1, kind),
-            conv2: Folded::new(&self.conv2, &self.bn2, 1, 1, kind),
-            down: self
-                .down
-                .as_ref()
-                .map(|(c, b)| Folded::new(c, b, self.stride, 0, kind)),
+            convs: self.convs.iter().map(|c| c.folded(kind)).collect(),
+            down: self.down.as_ref().map(|d| d.folded(kind)),
         }
     }
 
     fn forward_t(&self, xs: &Tensor, train: bool) -> Tensor {
-        let y = xs.apply(&self.conv1).apply_t(&self.bn1, train).relu();
-        let y = y.apply(&self.conv2).apply_t(&self.bn2, train);
+        let last = self.convs.len() - 1;
+        let mut y = xs.shallow_clone();
+        for (k, c) in self.convs.iter().enumerate() {
+            y = c.forward_t(&y, train);
+            if k < last {
+                y = y.relu();
+            }
+        }
         let skip = match &self.down {
-            Some((c, b)) => xs.apply(c).apply_t(b, train),
+            Some(d) => d.forward_t(xs, train),
             None => xs.shallow_clone(),
         };
         (y + skip).relu()
@@ -210,7 +274,7 @@ impl BasicBlock {
 pub struct ResNet {
     conv1: nn::Conv2D,
     bn1: nn::BatchNorm,
-    layers: Vec<Vec<BasicBlock>>,
+    layers: Vec<Vec<Block>>,
     fc: nn::Linear,
     /// The driving form, once [`ResNet::fold`] made it.
     folded: Option<(Folded, Vec<FoldedBlock>)>,
@@ -221,7 +285,7 @@ impl ResNet {
     /// 88×200: layer4 is C×3×7, and the original's `AvgPool2d(2)` leaves
     /// C×1×3.
     pub fn flat_features(backbone: &Backbone) -> i64 {
-        backbone.base_channels() * 8 * 3
+        backbone.base_channels() * 8 * backbone.depth.expansion() * 3
     }
 
     /// A freshly initialised network.
@@ -229,15 +293,16 @@ impl ResNet {
         let base = backbone.base_channels();
         let mut layers = Vec::new();
         let mut cin = base;
-        for (i, &n) in backbone.depth.blocks().iter().enumerate() {
-            let cout = base << i;
+        let depth = backbone.depth;
+        for (i, &n) in depth.blocks().iter().enumerate() {
+            let width = base << i;
             let stride = if i == 0 { 1 } else { 2 };
             let lp = &p / format!("layer{}", i + 1);
             let blocks = (0..n)
                 .map(|b| {
                     let s = if b == 0 { stride } else { 1 };
-                    let blk = BasicBlock::new(&lp / b, cin, cout, s);
-                    cin = cout;
+                    let blk = Block::new(&lp / b, depth, cin, width, s);
+                    cin = width * depth.expansion();
                     blk
                 })
                 .collect();

@@ -3,7 +3,8 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::model::{Arch, Backbone, Depth, ModelConfig};
+use crate::loss::MimicWeights;
+use crate::model::{Arch, Backbone, Depth, IntentionSet, ModelConfig};
 
 pub use crate::optim::Precision;
 
@@ -20,6 +21,16 @@ pub enum NetKind {
     /// CILRS: one ResNet on RGB and speed, the speed-prediction branch, no
     /// side tasks.
     Cilrs,
+    /// Control mimic (Table 1's comparable baseline for LBC): the mimic
+    /// architecture trained on the squeeze network's *controls* for all
+    /// four commands at every frame (LBC's "whiteboxing"), not on its
+    /// embeddings.
+    ControlMimic,
+    /// Res-NM (the paper's Res101-NM): one ResNet on RGB — ResNet101 in the
+    /// paper profile, a quarter-width ResNet50 in the CPU profile, each
+    /// about as many parameters as the mimic network's two ResNets — with
+    /// the mimic network's head, trained without mimicking.
+    ResNm,
 }
 
 impl NetKind {
@@ -27,14 +38,21 @@ impl NetKind {
     pub fn arch(self) -> Arch {
         match self {
             NetKind::Squeeze => Arch::Squeeze,
-            NetKind::Mimic | NetKind::SamNm => Arch::Mimic,
+            NetKind::Mimic | NetKind::SamNm | NetKind::ControlMimic => Arch::Mimic,
             NetKind::Cilrs => Arch::Single,
+            NetKind::ResNm => Arch::ResNm,
         }
     }
 
     /// Whether its loss has the mimic term.
     pub fn mimics(self) -> bool {
         self == NetKind::Mimic
+    }
+
+    /// Whether it learns from a trained squeeze network's outputs (its
+    /// embeddings, or its controls), which `--squeeze` names.
+    pub fn learns_from_squeeze(self) -> bool {
+        matches!(self, NetKind::Mimic | NetKind::ControlMimic)
     }
 }
 
@@ -93,11 +111,40 @@ pub struct TrainConfig {
     /// them, ours starts from scratch unless this is set).
     #[serde(default)]
     pub pretrained: Option<std::path::PathBuf>,
+    /// The stop intentions a squeeze network is given (`--intentions`;
+    /// all three for SAM).
+    #[serde(default, skip_serializing_if = "IntentionSet::is_all")]
+    pub intentions: IntentionSet,
+    /// The mimic loss's term weights (`--mimic-terms`, `--mimic-weights`;
+    /// the original's by default).
+    #[serde(default, skip_serializing_if = "is_default_weights")]
+    pub mimic_weights: MimicWeights,
+    /// Side-task annotations only on the first this many hours of the
+    /// training data: the mimic loss sees those frames only, the control
+    /// loss all of them (`--mimic-hours`; `None`: every frame).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mimic_hours: Option<f64>,
+}
+
+fn is_default_weights(w: &MimicWeights) -> bool {
+    *w == MimicWeights::default()
 }
 
 impl TrainConfig {
     /// The settings of `profile` for `net`.
     pub fn profile(profile: Profile, net: NetKind) -> Self {
+        let mut cfg = Self::profile_backbone(profile, net);
+        if net == NetKind::ResNm {
+            cfg.backbone.depth = match profile {
+                Profile::Paper => Depth::ResNet101,
+                Profile::Cpu => Depth::ResNet50,
+            };
+        }
+        cfg
+    }
+
+    /// The profile's settings with its usual backbone.
+    fn profile_backbone(profile: Profile, net: NetKind) -> Self {
         match profile {
             Profile::Paper => Self {
                 net,
@@ -120,6 +167,9 @@ impl TrainConfig {
                 seed: 0,
                 precision: Precision::Fp32,
                 pretrained: None,
+                intentions: IntentionSet::ALL,
+                mimic_weights: MimicWeights::default(),
+                mimic_hours: None,
             },
             Profile::Cpu => Self {
                 net,
@@ -151,6 +201,9 @@ impl TrainConfig {
                 seed: 0,
                 precision: Precision::Fp32,
                 pretrained: None,
+                intentions: IntentionSet::ALL,
+                mimic_weights: MimicWeights::default(),
+                mimic_hours: None,
             },
         }
     }
@@ -193,6 +246,39 @@ impl TrainConfig {
         {
             return Err(("hours", format!("must be in (0, 1000000], found {h}")));
         }
+        self.mimic_weights
+            .check()
+            .map_err(|why| ("mimic_weights", why))?;
+        if let Some(h) = self.mimic_hours
+            && !(h.is_finite() && (0.0..=1e6).contains(&h))
+        {
+            return Err(("mimic_hours", format!("must be in [0, 1000000], found {h}")));
+        }
+        let mimic_settings =
+            self.mimic_hours.is_some() || self.mimic_weights != MimicWeights::default();
+        if mimic_settings && !self.net.mimics() {
+            let field = if self.mimic_hours.is_some() {
+                "mimic_hours"
+            } else {
+                "mimic_weights"
+            };
+            return Err((
+                field,
+                format!(
+                    "mimic-loss settings are for the mimic network, not {:?}",
+                    self.net
+                ),
+            ));
+        }
+        if !self.intentions.is_all() && self.net.arch() != Arch::Squeeze {
+            return Err((
+                "intentions",
+                format!(
+                    "only the squeeze network takes intentions, not {:?}",
+                    self.net
+                ),
+            ));
+        }
         Ok(())
     }
 
@@ -219,6 +305,7 @@ impl TrainConfig {
         ModelConfig {
             arch: self.net.arch(),
             backbone: self.backbone,
+            intentions: self.intentions,
         }
     }
 

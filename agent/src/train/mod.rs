@@ -262,7 +262,7 @@ fn check_inputs(
             field: field.to_string(),
             reason: why,
         })?;
-    match (config.net.mimics(), mimic) {
+    match (config.net.learns_from_squeeze(), mimic) {
         (true, None) => return Err(DataError::NeedsEmbeddings { path }.into()),
         (false, Some(_)) => return Err(DataError::UnwantedEmbeddings { path }.into()),
         (true, Some(m)) if m.train.len() != data.len() => {
@@ -272,6 +272,9 @@ fn check_inputs(
                 embeddings: m.train.len(),
             }
             .into());
+        }
+        (true, Some(m)) if config.net == NetKind::ControlMimic && m.train.c.is_none() => {
+            return Err(DataError::NeedsEmbeddings { path }.into());
         }
         _ => {}
     }
@@ -338,8 +341,19 @@ fn step(
     seed_step(config.seed, step);
     let (input, targets) = batch.to_device(device);
     let emb = mimic.map(|m| m.train.select(&batch.index_tensor(), device));
+    let term = emb.as_ref().map(|targets| loss::MimicBatch {
+        targets,
+        weights: config.mimic_weights,
+        annotated: config
+            .mimic_hours
+            .map(|h| loss::annotated(&batch.index_tensor(), h).to_device(device)),
+    });
     let pred = opt.network(model).forward_t(&input, true);
-    let l = loss::loss(&pred, &targets, emb.as_ref());
+    let teacher = emb.as_ref().and_then(|e| e.c.as_ref());
+    let l = match (config.net, teacher) {
+        (NetKind::ControlMimic, Some(c)) => loss::loss_whitebox(&pred, &targets, c),
+        _ => loss::loss_mimicking(&pred, &targets, term.as_ref()),
+    };
     opt.zero_grad();
     l.total.backward();
     opt.step();
@@ -444,6 +458,7 @@ struct ValSet<'a> {
     needs: Needs,
     batch: usize,
     embeddings: Option<&'a Embeddings>,
+    weights: loss::MimicWeights,
 }
 
 impl<'a> ValSet<'a> {
@@ -480,6 +495,7 @@ impl<'a> ValSet<'a> {
             needs: needs(config),
             batch: config.batch.max(1),
             embeddings,
+            weights: config.mimic_weights,
         })
     }
 
@@ -494,7 +510,12 @@ impl<'a> ValSet<'a> {
                 let out = model.net.forward_t(&input, false);
                 let emb: Option<Embeddings> =
                     self.embeddings.map(|e| e.select(&b.index_tensor(), device));
-                sums.add(&loss::validation(&out, &targets, emb.as_ref()));
+                sums.add(&loss::validation(
+                    &out,
+                    &targets,
+                    emb.as_ref(),
+                    &self.weights,
+                ));
             });
         }
         Ok(sums)
