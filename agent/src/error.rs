@@ -111,6 +111,14 @@ pub enum DataError {
         /// The validation dataset.
         path: PathBuf,
     },
+    /// Side-task quality asked of a network without side-task decoders.
+    #[error(
+        "{path}: only a network that estimates the side tasks (multi-task) has a segmentation to measure"
+    )]
+    NoSideTasks {
+        /// The dataset.
+        path: PathBuf,
+    },
     /// Embeddings asked of a network that is not a squeeze network.
     #[error("{path}: embeddings come from a squeeze network")]
     NotSqueeze {

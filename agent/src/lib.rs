@@ -33,6 +33,7 @@ pub mod model;
 pub mod optim;
 pub mod policy;
 pub mod probe;
+pub mod quality;
 pub mod saliency;
 pub mod ship;
 pub mod speed;

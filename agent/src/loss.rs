@@ -4,7 +4,7 @@ use serde::{Deserialize, Serialize};
 use tch::{Device, Kind, Tensor};
 
 use crate::data::FRAMES_PER_HOUR;
-use crate::model::{Output, SPEED_FACTOR};
+use crate::model::{Output, SPEED_FACTOR, SideOutputs};
 
 /// Weights of steer, throttle and brake in the control L1.
 pub const VARIABLE_WEIGHT: [f64; 3] = [0.5, 0.45, 0.05];
@@ -134,6 +134,30 @@ pub fn annotated(index: &Tensor, hours: f64) -> Tensor {
     index.lt(limit).to_kind(Kind::Float)
 }
 
+/// Weight of the multi-task network's segmentation term (cross-entropy,
+/// mean over pixels). Ours: the paper gives no value.
+pub const SEG_WEIGHT: f64 = 0.1;
+/// Weight of the multi-task network's intentions term (L1, mean over the
+/// three). Ours, as [`SEG_WEIGHT`].
+pub const INTENTION_WEIGHT: f64 = 0.1;
+
+/// The multi-task network's side-task loss: `0.1 · CE(seg, labels) + 0.1 ·
+/// mean |Î − I|` against the true segmentation labels (N, H, W) and stop
+/// intentions (N, 3).
+pub fn side_task_loss(side: &SideOutputs, labels: &Tensor, intentions: &Tensor) -> Tensor {
+    let ce = side.seg.to_kind(Kind::Float).cross_entropy_loss(
+        &labels.to_kind(Kind::Int64),
+        None::<Tensor>,
+        tch::Reduction::Mean,
+        -100,
+        0.0,
+    );
+    let l1 = (side.intentions.to_kind(Kind::Float) - intentions.to_kind(Kind::Float))
+        .abs()
+        .mean(Kind::Float);
+    ce * SEG_WEIGHT + l1 * INTENTION_WEIGHT
+}
+
 /// Targets of one batch.
 #[derive(Debug)]
 pub struct Targets {
@@ -195,7 +219,8 @@ pub struct Loss {
     pub control: f64,
     /// Speed-prediction part.
     pub speed: f64,
-    /// Mimic part (0 without targets).
+    /// Auxiliary part: the mimic term, or the multi-task network's
+    /// side-task term (0 for the others).
     pub mimic: f64,
 }
 

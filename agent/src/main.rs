@@ -88,6 +88,22 @@ enum Cmd {
         #[arg(long, default_value_t = 64)]
         batch: usize,
     },
+    /// Side-task quality of a network that estimates them (multi-task):
+    /// segmentation IoU per class and mIoU, stop-intention L1.
+    Quality {
+        /// The run directory.
+        #[arg(long)]
+        run: PathBuf,
+        /// Dataset directory (e.g. data/val).
+        #[arg(long)]
+        data: PathBuf,
+        /// Frames, spread evenly over the set (0: all).
+        #[arg(long, default_value_t = 2000)]
+        frames: usize,
+        /// Which checkpoint: stale, best or last.
+        #[arg(long, value_enum, default_value = "stale")]
+        checkpoint: Pick,
+    },
     /// Grad-CAM: where each network looks when it decides a control, on
     /// frames of a dataset picked by situation; one PNG, a row per frame
     /// (camera, segmentation, a map per network backbone).
@@ -159,7 +175,7 @@ enum Cmd {
 
 #[derive(Args)]
 struct TrainArgs {
-    /// squeeze, mimic, sam-nm, cilrs, control-mimic or res-nm.
+    /// squeeze, mimic, sam-nm, cilrs, control-mimic, res-nm or multi-task.
     #[arg(value_enum)]
     net: NetKind,
     /// Training dataset (a `sim collect` directory).
@@ -295,6 +311,26 @@ fn main() -> Result<()> {
             checkpoint,
             batch,
         } => probe_cmd(&nets, &data, hours, checkpoint, batch, device),
+        Cmd::Quality {
+            run,
+            data,
+            frames,
+            checkpoint,
+        } => {
+            let (cfg, model, prog) = train::RunDir(run.clone())
+                .load_model(device, checkpoint)
+                .with_context(|| format!("loading {}", run.display()))?;
+            let ds = Dataset::open(&data, None)?;
+            let q = agent::quality::measure(&model, &ds, frames, cfg.batch, device)?;
+            println!(
+                "{} (step {}) on {}:\n\n{}",
+                run.display(),
+                prog.step,
+                data.display(),
+                q.markdown()
+            );
+            Ok(())
+        }
         Cmd::Saliency {
             mut nets,
             run,
@@ -585,11 +621,19 @@ fn bench_cmd(
         "{:<9} {:<6} {:>15} {:>22}",
         "network", "format", "train step ms", "(fwd / bwd / adam)"
     );
-    let archs = [Arch::Squeeze, Arch::Mimic, Arch::Single, Arch::ResNm];
-    let config = |arch| agent::model::ModelConfig {
-        arch,
-        backbone: cfg.backbone,
-        intentions: Default::default(),
+    // One network per architecture, each with its profile's backbone
+    // (Res-NM's is deeper).
+    let nets = [
+        NetKind::Squeeze,
+        NetKind::SamNm,
+        NetKind::Cilrs,
+        NetKind::ResNm,
+        NetKind::MultiTask,
+    ];
+    let archs = nets.map(NetKind::arch);
+    let config = |arch: Arch| {
+        let net = nets[archs.iter().position(|&a| a == arch).unwrap_or(0)];
+        TrainConfig::profile(profile, net).model()
     };
     for arch in archs {
         for &p in precisions {

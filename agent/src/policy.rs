@@ -126,7 +126,7 @@ impl Policy {
                     ),
                 }
             }
-            Arch::Mimic | Arch::Single | Arch::ResNm => {
+            Arch::Mimic | Arch::Single | Arch::ResNm | Arch::MultiTask => {
                 let rgb = cams
                     .iter()
                     .map(|c| c.rgb.as_slice())

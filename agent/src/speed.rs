@@ -33,6 +33,12 @@ pub fn random_input(arch: Arch, n: i64, device: Device) -> Input {
             speed: Tensor::rand([n], (Kind::Float, device)) * 10.0,
             intentions: Some(Tensor::rand([n, 3], (Kind::Float, device))),
         },
+        Arch::MultiTask => Input {
+            seg: Some(Tensor::randint(6, [n, h, w], opts)),
+            rgb: Some(Tensor::randint(256, [n, 3, h, w], opts)),
+            speed: Tensor::rand([n], (Kind::Float, device)) * 10.0,
+            intentions: Some(Tensor::rand([n, 3], (Kind::Float, device))),
+        },
         Arch::Mimic | Arch::Single | Arch::ResNm => Input {
             seg: None,
             rgb: Some(Tensor::randint(256, [n, 3, h, w], opts)),
@@ -110,7 +116,10 @@ pub fn train_step(
     for k in 0..iters + 2 {
         let t0 = Instant::now();
         let out = opt.network(&m).forward_t(&input, true);
-        let l = loss::loss(&out, &targets, emb.as_ref());
+        let mut l = loss::loss(&out, &targets, emb.as_ref());
+        if let (Some(side), Some(labels), Some(ints)) = (&out.side, &input.seg, &input.intentions) {
+            l.total = &l.total + loss::side_task_loss(side, labels, ints);
+        }
         sync();
         let t1 = Instant::now();
         opt.zero_grad();

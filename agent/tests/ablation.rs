@@ -137,6 +137,7 @@ fn mimic_hours_mask_exactly_the_frames_of_those_hours() {
         p: pick(&out.p),
         m: pick(&out.m),
         i: pick(&out.i),
+        side: None,
     };
     let alone = loss::weighted_mimic_loss(&kept, &e.select(&rows, Device::Cpu), &w, None);
     let (a, b) = (masked.double_value(&[]), alone.double_value(&[]));

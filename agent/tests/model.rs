@@ -17,6 +17,7 @@ fn output(branches: &[f32], speed: &[f32]) -> Output {
         p: Tensor::zeros([n, 512], (Kind::Float, Device::Cpu)),
         m: Tensor::zeros([n, 128], (Kind::Float, Device::Cpu)),
         i: Tensor::zeros([n, 128], (Kind::Float, Device::Cpu)),
+        side: None,
     }
 }
 

@@ -1,5 +1,5 @@
 //! Which driver a benchmark runs: `expert`, or a trained run directory
-//! (`squeeze:PATH`, `mimic:PATH`, `sam-nm:PATH`, `cilrs:PATH`, `control-mimic:PATH`, `res-nm:PATH`, or `net:PATH` for any run
+//! (`squeeze:PATH`, `mimic:PATH`, `sam-nm:PATH`, `cilrs:PATH`, `control-mimic:PATH`, `res-nm:PATH`, `multi-task:PATH`, or `net:PATH` for any run
 //! the agent crate can load), optionally with the checkpoint to drive
 //! (`squeeze:PATH@best`; the default is where early stopping fired, as in
 //! the original).
@@ -17,7 +17,7 @@ pub enum DriverSpec {
     Expert,
     /// A trained network's run directory; `kind` is what the user called it.
     Network {
-        /// `squeeze`, `mimic`, `sam-nm`, `cilrs`, `control-mimic`, `res-nm` or `net`.
+        /// `squeeze`, `mimic`, `sam-nm`, `cilrs`, `control-mimic`, `res-nm`, `multi-task` or `net`.
         kind: String,
         /// Run directory (config.ron and its checkpoints).
         path: PathBuf,
@@ -69,7 +69,7 @@ impl std::str::FromStr for DriverSpec {
                 })
             }
             _ => Err(format!(
-                "unknown driver '{s}': expected expert, a shipped network (squeeze, sam, sam-nm), squeeze:RUN_DIR, mimic:RUN_DIR, sam-nm:RUN_DIR, cilrs:RUN_DIR, control-mimic:RUN_DIR, res-nm:RUN_DIR or net:RUN_DIR (optionally @stale, @best or @last)"
+                "unknown driver '{s}': expected expert, a shipped network (squeeze, sam, sam-nm), squeeze:RUN_DIR, mimic:RUN_DIR, sam-nm:RUN_DIR, cilrs:RUN_DIR, control-mimic:RUN_DIR, res-nm:RUN_DIR, multi-task:RUN_DIR or net:RUN_DIR (optionally @stale, @best or @last)"
             )),
         }
     }
@@ -137,6 +137,7 @@ impl DriverSpec {
                 "cilrs" => cfg.net == agent::train::NetKind::Cilrs,
                 "control-mimic" => cfg.net == agent::train::NetKind::ControlMimic,
                 "res-nm" => cfg.net == agent::train::NetKind::ResNm,
+                "multi-task" => cfg.net == agent::train::NetKind::MultiTask,
                 _ => true,
             };
             if !arch_ok {

@@ -66,7 +66,7 @@ struct RunArgs {
     /// expert (the privileged ceiling; the default until the shipped SAM
     /// drives, see the README); a shipped network (sam, sam-nm, squeeze:
     /// models/*-cpu); or your own run, squeeze:RUN_DIR, mimic:RUN_DIR,
-    /// sam-nm:RUN_DIR, cilrs:RUN_DIR, control-mimic:RUN_DIR, res-nm:RUN_DIR or net:RUN_DIR, with @stale (default), @best or @last
+    /// sam-nm:RUN_DIR, cilrs:RUN_DIR, control-mimic:RUN_DIR, res-nm:RUN_DIR, multi-task:RUN_DIR or net:RUN_DIR, with @stale (default), @best or @last
     /// for the checkpoint.
     #[arg(long, default_value = "expert")]
     driver: DriverSpec,

@@ -5,6 +5,7 @@
 //! are scaled here, once, the way the original does (one-hot labels,
 //! RGB / 255, speed / 12), so training and driving cannot disagree.
 
+pub mod decoder;
 pub mod head;
 pub mod intention_set;
 pub mod resnet;
@@ -12,6 +13,7 @@ pub mod resnet;
 use serde::{Deserialize, Serialize};
 use tch::{Device, Kind, Tensor, nn};
 
+pub use decoder::SideOutputs;
 pub use intention_set::IntentionSet;
 pub use resnet::{Backbone, Depth, ResNet};
 
@@ -38,12 +40,24 @@ pub enum Arch {
     /// network's head takes: Res101-NM, the single-ResNet no-mimicking
     /// baseline with about the parameters of SAM's two ResNets.
     ResNm,
+    /// The mimic architecture with decoders on its two embeddings that
+    /// estimate the segmentation and the stop intentions: the paper's
+    /// multi-task baseline (side tasks learnt alongside driving instead of
+    /// mimicked). The decoders run in training only; it drives as the
+    /// mimic network does.
+    MultiTask,
 }
 
 impl Arch {
     /// Whether it drives from the camera's RGB (not the segmentation).
     pub fn sees_rgb(self) -> bool {
         self != Arch::Squeeze
+    }
+
+    /// Whether it learns the side tasks (and so trains on segmentation
+    /// labels as well as RGB).
+    pub fn estimates_side_tasks(self) -> bool {
+        self == Arch::MultiTask
     }
 }
 
@@ -90,6 +104,9 @@ pub struct Output {
     /// network, the second ResNet's linear output for the mimic network;
     /// (N, 0) for CILRS, which has none).
     pub i: Tensor,
+    /// The multi-task network's side-task estimates (training passes and
+    /// [`Network::estimate`] only).
+    pub side: Option<SideOutputs>,
 }
 
 impl Output {
@@ -143,6 +160,7 @@ pub struct Network {
     config: ModelConfig,
     perception: Perception,
     head: Head,
+    decoders: Option<decoder::Decoders>,
 }
 
 impl Network {
@@ -155,7 +173,7 @@ impl Network {
                 intentions: Mlp2::new(&p / "intentions", config.intentions.width()),
                 kept: config.intentions,
             },
-            Arch::Mimic => Perception::Mimic {
+            Arch::Mimic | Arch::MultiTask => Perception::Mimic {
                 perception: ResNet::new(&p / "rgb_perception", bb, 3, PERCEPTION),
                 intentions: ResNet::new(&p / "rgb_intentions", bb, 3, EMBED),
             },
@@ -171,10 +189,16 @@ impl Network {
         } else {
             EMBED
         };
+        let head = Head::new(&p / "head", intentions);
+        let decoders = config
+            .arch
+            .estimates_side_tasks()
+            .then(|| decoder::Decoders::new(&p, bb));
         Self {
             config,
             perception,
-            head: Head::new(&p / "head", intentions),
+            head,
+            decoders,
         }
     }
 
@@ -211,7 +235,15 @@ impl Network {
     /// # Panics
     /// When an input the architecture needs is missing.
     pub fn forward_t(&self, input: &Input, train: bool) -> Output {
-        self.run(input, train, None).0
+        self.run(input, train, None, train).0
+    }
+
+    /// An eval-mode pass through the unfolded weights with the side-task
+    /// decoders run (their estimates in [`Output::side`]; `None` for a
+    /// network without decoders): how well the multi-task network learnt
+    /// the side tasks (`crate::quality`).
+    pub fn estimate(&self, input: &Input) -> Output {
+        self.run(input, false, None, true).0
     }
 
     /// An eval-mode pass that also returns each backbone's output of
@@ -226,7 +258,7 @@ impl Network {
         input: &Input,
         layer: usize,
     ) -> (Output, Vec<(&'static str, Tensor)>) {
-        self.run(input, false, Some(layer))
+        self.run(input, false, Some(layer), false)
     }
 
     /// The pass behind [`Network::forward_t`] and
@@ -236,7 +268,9 @@ impl Network {
         input: &Input,
         train: bool,
         capture: Option<usize>,
+        side: bool,
     ) -> (Output, Vec<(&'static str, Tensor)>) {
+        let decode = self.decoders.as_ref().filter(|_| side && capture.is_none());
         let mut maps = Vec::new();
         let mut backbone = |name: &'static str, net: &ResNet, x: &Tensor| match capture {
             None => net.forward_t(x, train),
@@ -249,6 +283,7 @@ impl Network {
         // Inputs take the weights' kind, so a bf16-converted model runs too.
         let kind = self.head_kind();
         let speed = (input.speed.to_kind(kind) / SPEED_FACTOR).unsqueeze(1);
+        let mut skips = Vec::new();
         let (p, i) = match &self.perception {
             Perception::Squeeze {
                 seg,
@@ -269,10 +304,14 @@ impl Network {
             } => {
                 let rgb = input.rgb.as_ref().expect("the mimic network needs rgb");
                 let x = rgb.to_kind(kind) / 255.0;
-                (
-                    backbone("perception", perception, &x),
-                    backbone("intentions", intentions, &x),
-                )
+                let p = if decode.is_some() {
+                    let (p, maps) = perception.forward_skips(&x, train);
+                    skips = maps;
+                    p
+                } else {
+                    backbone("perception", perception, &x)
+                };
+                (p, backbone("intentions", intentions, &x))
             }
             Perception::Single { perception } => {
                 let rgb = input.rgb.as_ref().expect("CILRS needs rgb");
@@ -292,12 +331,23 @@ impl Network {
             }
         };
         let h = self.head.forward_t(&p, &i, &speed, train);
+        let side = decode.map(|d| {
+            let frame = input.rgb.as_ref().map_or((88, 200), |r| {
+                let s = r.size();
+                (s[2], s[3])
+            });
+            SideOutputs {
+                seg: d.seg.forward_t(&p, &skips, frame, train),
+                intentions: d.intentions.forward(&i),
+            }
+        });
         let out = Output {
             branches: h.branches,
             speed: h.speed,
             p,
             m: h.m,
             i,
+            side,
         };
         (out, maps)
     }

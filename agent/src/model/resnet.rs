@@ -357,6 +357,22 @@ impl ResNet {
         self.forward_layers(xs, false, Some(layer))
     }
 
+    /// The unfolded pass that also returns the stem's output (after its
+    /// ReLU, before the max-pool) and each layer's, in that order: the
+    /// skip connections of the multi-task segmentation decoder.
+    pub fn forward_skips(&self, xs: &Tensor, train: bool) -> (Tensor, Vec<Tensor>) {
+        let stem = xs.apply(&self.conv1).apply_t(&self.bn1, train).relu();
+        let mut x = stem.max_pool2d([3, 3], [2, 2], [1, 1], [1, 1], false);
+        let mut maps = vec![stem];
+        for layer in &self.layers {
+            for block in layer {
+                x = block.forward_t(&x, train);
+            }
+            maps.push(x.shallow_clone());
+        }
+        (self.pool_fc(&x), maps)
+    }
+
     /// The unfolded pass, keeping layer `capture`'s output when asked.
     fn forward_layers(
         &self,

@@ -31,6 +31,10 @@ pub enum NetKind {
     /// about as many parameters as the mimic network's two ResNets — with
     /// the mimic network's head, trained without mimicking.
     ResNm,
+    /// Multi-task: the mimic architecture with decoders on its embeddings
+    /// learning the segmentation and the stop intentions alongside the
+    /// controls (the paper's strongest alternative to mimicking).
+    MultiTask,
 }
 
 impl NetKind {
@@ -41,6 +45,7 @@ impl NetKind {
             NetKind::Mimic | NetKind::SamNm | NetKind::ControlMimic => Arch::Mimic,
             NetKind::Cilrs => Arch::Single,
             NetKind::ResNm => Arch::ResNm,
+            NetKind::MultiTask => Arch::MultiTask,
         }
     }
 

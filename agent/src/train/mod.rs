@@ -136,8 +136,12 @@ pub struct Summary {
 }
 
 fn needs(config: &TrainConfig) -> Needs {
-    let rgb = config.net.arch().sees_rgb();
-    Needs { seg: !rgb, rgb }
+    let arch = config.net.arch();
+    let rgb = arch.sees_rgb();
+    Needs {
+        seg: !rgb || arch.estimates_side_tasks(),
+        rgb,
+    }
 }
 
 /// The dropout stream of step `s`: reseeded every step so a resumed run
@@ -350,10 +354,15 @@ fn step(
     });
     let pred = opt.network(model).forward_t(&input, true);
     let teacher = emb.as_ref().and_then(|e| e.c.as_ref());
-    let l = match (config.net, teacher) {
+    let mut l = match (config.net, teacher) {
         (NetKind::ControlMimic, Some(c)) => loss::loss_whitebox(&pred, &targets, c),
         _ => loss::loss_mimicking(&pred, &targets, term.as_ref()),
     };
+    if let (Some(side), Some(labels), Some(ints)) = (&pred.side, &input.seg, &input.intentions) {
+        let s = loss::side_task_loss(side, labels, ints);
+        l.mimic += s.double_value(&[]);
+        l.total = &l.total + s;
+    }
     opt.zero_grad();
     l.total.backward();
     opt.step();
