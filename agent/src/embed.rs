@@ -28,7 +28,10 @@ pub fn compute(
     device: Device,
     progress: bool,
 ) -> Result<Embeddings, Error> {
-    if model.net.config().arch != Arch::Squeeze {
+    // A squeeze network, or (for feature mimic) a perception network,
+    // which sees RGB.
+    let arch = model.net.config().arch;
+    if !matches!(arch, Arch::Squeeze | Arch::MultiTask) {
         return Err(DataError::NotSqueeze {
             path: ds.dir.clone(),
         }
@@ -41,8 +44,8 @@ pub fn compute(
     };
     let mut readers = ds.readers()?;
     let needs = Needs {
-        seg: true,
-        rgb: false,
+        seg: arch == Arch::Squeeze,
+        rgb: arch.sees_rgb(),
     };
     let (mut ps, mut ms, mut is, mut cs) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let all: Vec<usize> = (0..ds.len()).collect();

@@ -120,7 +120,9 @@ pub enum DataError {
         path: PathBuf,
     },
     /// Embeddings asked of a network that is not a squeeze network.
-    #[error("{path}: embeddings come from a squeeze network")]
+    #[error(
+        "{path}: embeddings come from a squeeze network (or a perception network, for feature mimic)"
+    )]
     NotSqueeze {
         /// The dataset directory.
         path: PathBuf,
@@ -134,6 +136,17 @@ pub enum DataError {
 /// cannot be used.
 #[derive(Debug, thiserror::Error)]
 pub enum CheckpointError {
+    /// A two-stage driver whose runs are not a perception network and a
+    /// squeeze network.
+    #[error(
+        "two-stage: {perception} must be a perception run (agent train perception) and {squeeze} a squeeze run"
+    )]
+    NotTwoStage {
+        /// The perception run given.
+        perception: PathBuf,
+        /// The squeeze run given.
+        squeeze: PathBuf,
+    },
     /// A run directory without any checkpoint.
     #[error("{path}: no checkpoint here (stale.ckpt, best.ckpt or last.ckpt)")]
     NoCheckpoint {

@@ -376,6 +376,9 @@ pub struct ValSums {
     /// Σ over frames of `(‖P−P*‖² + ‖M−M*‖² + ‖I−I*‖²) / 3` (0 without
     /// targets).
     pub mimic: f64,
+    /// Σ over frames of the side-task loss (the perception network's whole
+    /// validation score; 0 for the others).
+    pub side: f64,
     /// Frames in all.
     pub frames: u64,
 }
@@ -384,6 +387,7 @@ impl ValSums {
     /// Adds another batch.
     pub fn add(&mut self, o: &ValSums) {
         self.mimic += o.mimic;
+        self.side += o.side;
         self.frames += o.frames;
         for k in 0..4 {
             self.per_branch[k] += o.per_branch[k];
@@ -395,7 +399,8 @@ impl ValSums {
     /// over frames with a command branch, plus `0.067 ·` the mean
     /// equal-weighted mimic term.
     pub fn score(&self) -> f64 {
-        self.control_mean() + MIMIC_WEIGHT * self.mimic / self.frames.max(1) as f64
+        let n = self.frames.max(1) as f64;
+        self.control_mean() + MIMIC_WEIGHT * self.mimic / n + self.side / n
     }
 
     /// The control L1 part alone.

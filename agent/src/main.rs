@@ -175,7 +175,8 @@ enum Cmd {
 
 #[derive(Args)]
 struct TrainArgs {
-    /// squeeze, mimic, sam-nm, cilrs, control-mimic, res-nm or multi-task.
+    /// squeeze, mimic, sam-nm, cilrs, control-mimic, res-nm, multi-task or
+    /// perception.
     #[arg(value_enum)]
     net: NetKind,
     /// Training dataset (a `sim collect` directory).
@@ -187,8 +188,10 @@ struct TrainArgs {
     /// Run directory: checkpoints, metrics, loss.png. Re-running resumes.
     #[arg(long)]
     out: PathBuf,
-    /// The squeeze run whose embeddings the mimic network imitates.
-    #[arg(long)]
+    /// The squeeze run whose embeddings the mimic network imitates (or
+    /// whose controls the control mimic learns). Feature mimic: a
+    /// perception run here, with `--mimic-terms p,i`.
+    #[arg(long, alias = "teacher")]
     squeeze: Option<PathBuf>,
     /// Which of its checkpoints gives the embeddings: stale (where early
     /// stopping fired, the original's choice), best or last.

@@ -21,6 +21,10 @@ pub struct Policy {
     model: Model,
     config: TrainConfig,
     device: Device,
+    /// The two-stage methods' perception network: when set, the (squeeze)
+    /// model drives from its estimates of the segmentation and the stop
+    /// intentions from RGB instead of the true ones.
+    perception: Option<Model>,
 }
 
 impl Policy {
@@ -68,7 +72,43 @@ impl Policy {
             model,
             config,
             device,
+            perception: None,
         }
+    }
+
+    /// [`Policy::two_stage`] for driving, as [`Policy::load_for_driving`].
+    pub fn two_stage_for_driving(
+        perception: &Path,
+        squeeze: &Path,
+        pick: Pick,
+        threads: i32,
+    ) -> Result<Self, Error> {
+        tch::set_num_threads(threads);
+        Self::two_stage(perception, squeeze, Device::cuda_if_available(), pick)
+    }
+
+    /// Two-stage (the paper's baseline): the perception run in `perception`
+    /// estimates the segmentation and the stop intentions from the camera's
+    /// RGB, and the squeeze run in `squeeze` drives from those estimates.
+    pub fn two_stage(
+        perception: &Path,
+        squeeze: &Path,
+        device: Device,
+        pick: Pick,
+    ) -> Result<Self, Error> {
+        let mut policy = Self::load(squeeze, device, pick)?;
+        let (pc, pm, _) = RunDir(perception.to_path_buf()).load_model(device, pick)?;
+        if policy.model.net.config().arch != Arch::Squeeze
+            || pc.net != crate::train::NetKind::Perception
+        {
+            return Err(crate::CheckpointError::NotTwoStage {
+                perception: perception.to_path_buf(),
+                squeeze: squeeze.to_path_buf(),
+            }
+            .into());
+        }
+        policy.perception = Some(pm);
+        Ok(policy)
     }
 
     /// The settings the network was trained with.
@@ -101,6 +141,9 @@ impl Policy {
         let speeds: Vec<f32> = frames.iter().map(|(o, _)| o.speed as f32).collect();
         let speed = Tensor::from_slice(&speeds).to_device(self.device);
         let input = match self.model.net.config().arch {
+            Arch::Squeeze if self.perception.is_some() => {
+                self.estimated_input(&cams, (n, h, w), speed)
+            }
             Arch::Squeeze => {
                 let seg = cams
                     .iter()
@@ -150,6 +193,43 @@ impl Policy {
         let out = tch::no_grad(|| self.model.net.forward_t(&input, false));
         let branch: Vec<i64> = frames.iter().map(|(_, c)| branch_of(*c)).collect();
         out.controls(&branch)
+    }
+
+    /// The squeeze network's input as the perception network estimates it
+    /// from the cameras' RGB: its most likely class per pixel, and its stop
+    /// intentions clamped to [0, 1].
+    fn estimated_input(
+        &self,
+        cams: &[&CameraImage],
+        (n, h, w): (i64, i64, i64),
+        speed: Tensor,
+    ) -> Input {
+        let perception = self.perception.as_ref().expect("a two-stage policy");
+        let rgb = cams
+            .iter()
+            .map(|c| c.rgb.as_slice())
+            .collect::<Vec<_>>()
+            .concat();
+        let seen = Input {
+            seg: None,
+            rgb: Some(
+                Tensor::from_slice(&rgb)
+                    .view([n, h, w, 3])
+                    .permute([0, 3, 1, 2])
+                    .to_device(self.device),
+            ),
+            speed: speed.shallow_clone(),
+            intentions: None,
+        };
+        let side = tch::no_grad(|| perception.net.estimate(&seen))
+            .side
+            .expect("a perception network estimates the side tasks");
+        Input {
+            seg: Some(side.labels()),
+            rgb: None,
+            speed,
+            intentions: Some(side.intentions.clamp(0.0, 1.0)),
+        }
     }
 }
 

@@ -25,6 +25,9 @@ pub enum DriverSpec {
         pick: Pick,
         /// The name results are filed under, for a shipped network.
         shipped: Option<String>,
+        /// Two-stage: the perception run whose estimates the squeeze run in
+        /// `path` drives from.
+        perception: Option<PathBuf>,
     },
 }
 
@@ -49,6 +52,28 @@ impl std::str::FromStr for DriverSpec {
                 path: agent::ship::shipped_dir(folder),
                 pick: Pick::Stale,
                 shipped: Some(name.to_string()),
+                perception: None,
+            });
+        }
+        if let Some(rest) = s.strip_prefix("two-stage:") {
+            let (runs, pick) = match rest.rsplit_once('@') {
+                Some((r, k)) if !r.is_empty() => (r, k.parse::<Pick>()?),
+                _ => (rest, Pick::Stale),
+            };
+            let Some((perception, squeeze)) = runs
+                .split_once('+')
+                .filter(|(a, b)| !a.is_empty() && !b.is_empty())
+            else {
+                return Err(format!(
+                    "'{s}': two-stage:PERCEPTION_RUN+SQUEEZE_RUN (optionally @stale, @best or @last)"
+                ));
+            };
+            return Ok(Self::Network {
+                kind: "two-stage".into(),
+                path: PathBuf::from(squeeze),
+                pick,
+                shipped: None,
+                perception: Some(PathBuf::from(perception)),
             });
         }
         match s.split_once(':') {
@@ -66,10 +91,11 @@ impl std::str::FromStr for DriverSpec {
                     path: PathBuf::from(path),
                     pick,
                     shipped: None,
+                    perception: None,
                 })
             }
             _ => Err(format!(
-                "unknown driver '{s}': expected expert, a shipped network (squeeze, sam, sam-nm), squeeze:RUN_DIR, mimic:RUN_DIR, sam-nm:RUN_DIR, cilrs:RUN_DIR, control-mimic:RUN_DIR, res-nm:RUN_DIR, multi-task:RUN_DIR or net:RUN_DIR (optionally @stale, @best or @last)"
+                "unknown driver '{s}': expected expert, a shipped network (squeeze, sam, sam-nm), squeeze:RUN_DIR, mimic:RUN_DIR, sam-nm:RUN_DIR, cilrs:RUN_DIR, control-mimic:RUN_DIR, res-nm:RUN_DIR, multi-task:RUN_DIR, two-stage:PERCEPTION_RUN+SQUEEZE_RUN or net:RUN_DIR (optionally @stale, @best or @last)"
             )),
         }
     }
@@ -86,12 +112,21 @@ impl DriverSpec {
                 ..
             } => name.clone(),
             Self::Network {
-                kind, path, pick, ..
+                kind,
+                path,
+                pick,
+                perception,
+                ..
             } => {
-                let dir = path
-                    .file_name()
-                    .map(|n| n.to_string_lossy().into_owned())
-                    .unwrap_or_else(|| "run".into());
+                let base = |p: &PathBuf| {
+                    p.file_name()
+                        .map(|n| n.to_string_lossy().into_owned())
+                        .unwrap_or_else(|| "run".into())
+                };
+                let dir = match perception {
+                    Some(p) => format!("{}-{}", base(p), base(path)),
+                    None => base(path),
+                };
                 let clean: String = dir
                     .chars()
                     .map(|c| {
@@ -118,8 +153,21 @@ impl DriverSpec {
             path,
             pick,
             shipped,
+            perception,
         } = self
         {
+            if let Some(p) = perception {
+                let cfg = agent::train::RunDir(p.clone())
+                    .read_config()
+                    .map_err(|e| e.to_string())?;
+                if cfg.net != agent::train::NetKind::Perception {
+                    return Err(format!(
+                        "{}: this run trained {:?}, not a perception network",
+                        p.display(),
+                        cfg.net
+                    ));
+                }
+            }
             if let Some(name) = shipped
                 && !path.join("config.ron").exists()
             {
@@ -138,6 +186,7 @@ impl DriverSpec {
                 "control-mimic" => cfg.net == agent::train::NetKind::ControlMimic,
                 "res-nm" => cfg.net == agent::train::NetKind::ResNm,
                 "multi-task" => cfg.net == agent::train::NetKind::MultiTask,
+                "two-stage" => cfg.net == agent::train::NetKind::Squeeze,
                 _ => true,
             };
             if !arch_ok {
@@ -161,11 +210,7 @@ impl DriverSpec {
     pub fn build(&self, threads: i32) -> Result<Box<dyn Driver>, String> {
         match self {
             Self::Expert => Ok(Box::new(Expert::default())),
-            Self::Network { path, pick, .. } => {
-                agent::policy::Policy::load_for_driving(path, *pick, threads)
-                    .map(|p| Box::new(p) as Box<dyn Driver>)
-                    .map_err(|e| e.to_string())
-            }
+            Self::Network { .. } => self.policy(threads).map(|p| Box::new(p) as Box<dyn Driver>),
         }
     }
 
@@ -180,13 +225,30 @@ impl DriverSpec {
     ) -> Result<Box<dyn BatchDriver>, String> {
         match self {
             Self::Expert => Ok(Box::new(PerSlot::new(slots, Expert::default))),
-            Self::Network { path, pick, .. } => {
-                agent::policy::Policy::load_for_driving(path, *pick, threads)
-                    .map(|p| if bf16 { p.into_bf16() } else { p })
-                    .map(|p| Box::new(p) as Box<dyn BatchDriver>)
-                    .map_err(|e| e.to_string())
-            }
+            Self::Network { .. } => self
+                .policy(threads)
+                .map(|p| if bf16 { p.into_bf16() } else { p })
+                .map(|p| Box::new(p) as Box<dyn BatchDriver>),
         }
+    }
+
+    /// The network's policy on `threads` libtorch threads (the expert has
+    /// none).
+    fn policy(&self, threads: i32) -> Result<agent::policy::Policy, String> {
+        let Self::Network {
+            path,
+            pick,
+            perception,
+            ..
+        } = self
+        else {
+            return Err("the expert is not a network".into());
+        };
+        match perception {
+            None => agent::policy::Policy::load_for_driving(path, *pick, threads),
+            Some(p) => agent::policy::Policy::two_stage_for_driving(p, path, *pick, threads),
+        }
+        .map_err(|e| e.to_string())
     }
 
     /// Whether this is a trained network (which the benchmark drives in

@@ -235,6 +235,11 @@ fn driver_names_parse_and_bad_ones_are_explained() {
     assert_eq!(best.name(), "squeeze-sq-best");
     let stale: DriverSpec = "squeeze:runs/sq".parse().unwrap();
     assert_eq!(stale.name(), "squeeze-sq");
+    // Two-stage: a perception run and the squeeze run driving from it.
+    let two: DriverSpec = "two-stage:runs/perc+runs/sq@best".parse().unwrap();
+    assert_eq!(two.name(), "two-stage-perc-sq-best");
+    let e = "two-stage:runs/perc".parse::<DriverSpec>().unwrap_err();
+    assert!(e.contains("PERCEPTION_RUN+SQUEEZE_RUN"), "{e}");
     let e = "squeeze:runs/sq@newest".parse::<DriverSpec>().unwrap_err();
     assert!(e.contains("stale, best or last"), "{e}");
     // Shipped networks by name, filed under that name.

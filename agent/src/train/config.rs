@@ -35,6 +35,10 @@ pub enum NetKind {
     /// learning the segmentation and the stop intentions alongside the
     /// controls (the paper's strongest alternative to mimicking).
     MultiTask,
+    /// The perception network of the two-stage methods and the teacher of
+    /// feature mimic: the multi-task architecture trained on the side tasks
+    /// alone (segmentation and stop intentions from RGB; no control loss).
+    Perception,
 }
 
 impl NetKind {
@@ -45,13 +49,19 @@ impl NetKind {
             NetKind::Mimic | NetKind::SamNm | NetKind::ControlMimic => Arch::Mimic,
             NetKind::Cilrs => Arch::Single,
             NetKind::ResNm => Arch::ResNm,
-            NetKind::MultiTask => Arch::MultiTask,
+            NetKind::MultiTask | NetKind::Perception => Arch::MultiTask,
         }
     }
 
     /// Whether its loss has the mimic term.
     pub fn mimics(self) -> bool {
         self == NetKind::Mimic
+    }
+
+    /// Whether it learns to drive (all but the perception network, which
+    /// learns only the side tasks).
+    pub fn drives(self) -> bool {
+        self != NetKind::Perception
     }
 
     /// Whether it learns from a trained squeeze network's outputs (its

@@ -361,7 +361,17 @@ fn step(
     if let (Some(side), Some(labels), Some(ints)) = (&pred.side, &input.seg, &input.intentions) {
         let s = loss::side_task_loss(side, labels, ints);
         l.mimic += s.double_value(&[]);
-        l.total = &l.total + s;
+        if config.net.drives() {
+            l.total = &l.total + s;
+        } else {
+            // The perception network learns the side tasks alone.
+            l = loss::Loss {
+                control: 0.0,
+                speed: 0.0,
+                mimic: s.double_value(&[]),
+                total: s,
+            };
+        }
     }
     opt.zero_grad();
     l.total.backward();
@@ -468,6 +478,7 @@ struct ValSet<'a> {
     batch: usize,
     embeddings: Option<&'a Embeddings>,
     weights: loss::MimicWeights,
+    drives: bool,
 }
 
 impl<'a> ValSet<'a> {
@@ -505,6 +516,7 @@ impl<'a> ValSet<'a> {
             batch: config.batch.max(1),
             embeddings,
             weights: config.mimic_weights,
+            drives: config.net.drives(),
         })
     }
 
@@ -516,6 +528,21 @@ impl<'a> ValSet<'a> {
             let b = read_batch(self.ds, &mut readers, chunk, self.needs)?;
             let (input, targets) = b.to_device(device);
             tch::no_grad(|| {
+                if !self.drives {
+                    // The perception network: its side-task loss alone.
+                    let out = model.net.estimate(&input);
+                    if let (Some(side), Some(l), Some(i)) =
+                        (&out.side, &input.seg, &input.intentions)
+                    {
+                        let n = chunk.len() as f64;
+                        sums.add(&loss::ValSums {
+                            side: loss::side_task_loss(side, l, i).double_value(&[]) * n,
+                            frames: chunk.len() as u64,
+                            ..Default::default()
+                        });
+                    }
+                    return;
+                }
                 let out = model.net.forward_t(&input, false);
                 let emb: Option<Embeddings> =
                     self.embeddings.map(|e| e.select(&b.index_tensor(), device));
