@@ -136,6 +136,12 @@ pub enum DataError {
 /// cannot be used.
 #[derive(Debug, thiserror::Error)]
 pub enum CheckpointError {
+    /// A perception run asked for that trained another network.
+    #[error("{path}: not a perception run (agent train perception)")]
+    NotPerception {
+        /// The run directory.
+        path: PathBuf,
+    },
     /// A two-stage driver whose runs are not a perception network and a
     /// squeeze network.
     #[error(

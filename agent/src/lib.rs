@@ -28,6 +28,7 @@ pub mod checkpoint;
 pub mod data;
 pub mod embed;
 pub mod error;
+pub mod estimate;
 pub mod loss;
 pub mod model;
 pub mod optim;

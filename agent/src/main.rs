@@ -251,6 +251,20 @@ struct TrainArgs {
     /// paper's annotation ablation uses 5 and 7 of 10).
     #[arg(long)]
     mimic_hours: Option<f64>,
+    /// Squeeze network only: train (and later drive) on this perception
+    /// run's estimates from RGB instead of the true segmentation and
+    /// intentions — with `--init` a trained squeeze run, two-stage-F; with
+    /// `--coarse`, efficient seg.
+    #[arg(long)]
+    perception: Option<PathBuf>,
+    /// With `--perception`: pedestrians, vehicles and traffic signs
+    /// coarsened to their bounding boxes (efficient seg).
+    #[arg(long)]
+    coarse: bool,
+    /// Start from this run's weights (its stale point): the same network,
+    /// e.g. the squeeze network trained on true inputs, for two-stage-F.
+    #[arg(long)]
+    init: Option<PathBuf>,
 }
 
 fn main() -> Result<()> {
@@ -407,6 +421,9 @@ fn train_cmd(a: TrainArgs, device: tch::Device) -> Result<()> {
         cfg.mimic_weights = cfg.mimic_weights.only(&a.mimic_terms);
     }
     cfg.mimic_hours = a.mimic_hours;
+    cfg.perception = a.perception;
+    cfg.coarse = a.coarse;
+    cfg.init = a.init;
     if let Err((field, why)) = cfg.check() {
         bail!("--{}: {why}", field.replace('_', "-"));
     }

@@ -12,6 +12,7 @@ use tch::{Device, Kind, Tensor};
 
 use crate::Error;
 use crate::data::branch_of;
+use crate::estimate::Estimator;
 use crate::model::{Arch, Input, Model};
 use crate::train::{Pick, RunDir, TrainConfig};
 
@@ -24,14 +25,23 @@ pub struct Policy {
     /// The two-stage methods' perception network: when set, the (squeeze)
     /// model drives from its estimates of the segmentation and the stop
     /// intentions from RGB instead of the true ones.
-    perception: Option<Model>,
+    perception: Option<Estimator>,
 }
 
 impl Policy {
     /// Loads the run in `dir` at the checkpoint `pick` names.
     pub fn load(dir: &Path, device: Device, pick: Pick) -> Result<Self, Error> {
         let (config, model, _) = RunDir(dir.to_path_buf()).load_model(device, pick)?;
-        Ok(Self::from_model(model, config, device))
+        // A squeeze network trained on a perception network's estimates
+        // (two-stage-F, efficient seg) drives from them too.
+        let perception = config
+            .perception
+            .as_deref()
+            .map(|p| Estimator::load(p, config.coarse, device))
+            .transpose()?;
+        let mut policy = Self::from_model(model, config, device);
+        policy.perception = perception;
+        Ok(policy)
     }
 
     /// Loads the run in `dir` for driving: on the first GPU when there is
@@ -100,6 +110,7 @@ impl Policy {
         let (pc, pm, _) = RunDir(perception.to_path_buf()).load_model(device, pick)?;
         if policy.model.net.config().arch != Arch::Squeeze
             || pc.net != crate::train::NetKind::Perception
+            || policy.perception.is_some()
         {
             return Err(crate::CheckpointError::NotTwoStage {
                 perception: perception.to_path_buf(),
@@ -107,7 +118,7 @@ impl Policy {
             }
             .into());
         }
-        policy.perception = Some(pm);
+        policy.perception = Some(Estimator::from_model(pm, false));
         Ok(policy)
     }
 
@@ -196,8 +207,7 @@ impl Policy {
     }
 
     /// The squeeze network's input as the perception network estimates it
-    /// from the cameras' RGB: its most likely class per pixel, and its stop
-    /// intentions clamped to [0, 1].
+    /// from the cameras' RGB ([`Estimator::replace`]).
     fn estimated_input(
         &self,
         cams: &[&CameraImage],
@@ -210,7 +220,7 @@ impl Policy {
             .map(|c| c.rgb.as_slice())
             .collect::<Vec<_>>()
             .concat();
-        let seen = Input {
+        let mut input = Input {
             seg: None,
             rgb: Some(
                 Tensor::from_slice(&rgb)
@@ -218,18 +228,12 @@ impl Policy {
                     .permute([0, 3, 1, 2])
                     .to_device(self.device),
             ),
-            speed: speed.shallow_clone(),
+            speed,
             intentions: None,
         };
-        let side = tch::no_grad(|| perception.net.estimate(&seen))
-            .side
-            .expect("a perception network estimates the side tasks");
-        Input {
-            seg: Some(side.labels()),
-            rgb: None,
-            speed,
-            intentions: Some(side.intentions.clamp(0.0, 1.0)),
-        }
+        perception.replace(&mut input);
+        input.rgb = None;
+        input
     }
 }
 

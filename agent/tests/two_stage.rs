@@ -179,4 +179,56 @@ fn perception_two_stage_and_feature_mimic() {
         ep.step(control);
     }
     assert_eq!(trained.net.config().arch, Arch::MultiTask);
+
+    // Two-stage-F: the squeeze network fine-tuned on the estimates, from
+    // its weights on the true inputs; efficient seg: trained from scratch
+    // on coarsened estimates. Both drive from their perception network.
+    let f = tmp.path().join("two-stage-f");
+    let cfg = TrainConfig {
+        perception: Some(perception.clone()),
+        init: Some(squeeze.clone()),
+        ..tiny_config(NetKind::Squeeze, 4, 3)
+    };
+    train::train(&cfg, &ds, None, None, &f, &opts()).unwrap();
+    let policy = Policy::load(&f, Device::Cpu, Pick::Last).unwrap();
+    assert_eq!(
+        policy.config().perception.as_deref(),
+        Some(perception.as_path())
+    );
+    // It started from the squeeze run: after 3 small steps its weights
+    // are near those, far from a fresh init's.
+    let (_, tuned, _) = RunDir(f.clone())
+        .load_model(Device::Cpu, Pick::Last)
+        .unwrap();
+    let dist = |a: &Model, b: &Model| {
+        let k = "head.branch.0.2.weight";
+        (w(a, k) - w(b, k)).abs().sum(Kind::Float).double_value(&[])
+    };
+    let fresh_sq = Model::new(cfg.model(), Device::Cpu, 99);
+    assert!(dist(&tuned, &sq) < 0.5 * dist(&fresh_sq, &sq));
+    let coarse = tmp.path().join("efficient-seg");
+    let cfg = TrainConfig {
+        perception: Some(perception.clone()),
+        coarse: true,
+        ..tiny_config(NetKind::Squeeze, 4, 3)
+    };
+    train::train(&cfg, &ds, None, None, &coarse, &opts()).unwrap();
+    assert!(
+        Policy::load(&coarse, Device::Cpu, Pick::Last)
+            .unwrap()
+            .config()
+            .coarse
+    );
+    // Coarse masks without a perception run, or estimates for a mimic
+    // network, are refused.
+    let bad = TrainConfig {
+        coarse: true,
+        ..tiny_config(NetKind::Squeeze, 4, 3)
+    };
+    assert_eq!(bad.check().unwrap_err().0, "coarse");
+    let bad = TrainConfig {
+        perception: Some(perception.clone()),
+        ..tiny_config(NetKind::SamNm, 4, 3)
+    };
+    assert_eq!(bad.check().unwrap_err().0, "perception");
 }

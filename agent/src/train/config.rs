@@ -139,6 +139,20 @@ pub struct TrainConfig {
     /// loss all of them (`--mimic-hours`; `None`: every frame).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub mimic_hours: Option<f64>,
+    /// Squeeze network only: the perception run whose estimates from RGB
+    /// replace the true segmentation and intentions, in training and when
+    /// driving (two-stage-F, efficient seg).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub perception: Option<std::path::PathBuf>,
+    /// With `perception`: its pedestrians, vehicles and traffic signs
+    /// coarsened to bounding boxes (efficient seg).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub coarse: bool,
+    /// A run of the same network whose weights (its stale point) the first
+    /// step starts from (two-stage-F: the squeeze network trained on the
+    /// true inputs).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub init: Option<std::path::PathBuf>,
 }
 
 fn is_default_weights(w: &MimicWeights) -> bool {
@@ -185,6 +199,9 @@ impl TrainConfig {
                 intentions: IntentionSet::ALL,
                 mimic_weights: MimicWeights::default(),
                 mimic_hours: None,
+                perception: None,
+                coarse: false,
+                init: None,
             },
             Profile::Cpu => Self {
                 net,
@@ -219,6 +236,9 @@ impl TrainConfig {
                 intentions: IntentionSet::ALL,
                 mimic_weights: MimicWeights::default(),
                 mimic_hours: None,
+                perception: None,
+                coarse: false,
+                init: None,
             },
         }
     }
@@ -284,6 +304,18 @@ impl TrainConfig {
                     self.net
                 ),
             ));
+        }
+        if self.perception.is_some() && self.net != NetKind::Squeeze {
+            return Err((
+                "perception",
+                format!(
+                    "estimated inputs are the squeeze network's, not {:?}'s",
+                    self.net
+                ),
+            ));
+        }
+        if self.coarse && self.perception.is_none() {
+            return Err(("coarse", "coarse masks need a perception run".into()));
         }
         if !self.intentions.is_all() && self.net.arch() != Arch::Squeeze {
             return Err((

@@ -28,6 +28,7 @@ pub use pick::Pick;
 use crate::checkpoint::{self, Pending, Progress};
 use crate::data::loader::{Loader, read_batch};
 use crate::data::{Dataset, Needs};
+use crate::estimate::Estimator;
 use crate::loss::{self, Embeddings};
 use crate::model::Model;
 use crate::optim::{Adam, Optimizer};
@@ -137,6 +138,13 @@ pub struct Summary {
 
 fn needs(config: &TrainConfig) -> Needs {
     let arch = config.net.arch();
+    if config.perception.is_some() {
+        // The squeeze network's inputs are estimated from RGB.
+        return Needs {
+            seg: false,
+            rgb: true,
+        };
+    }
     let rgb = arch.sees_rgb();
     Needs {
         seg: !rgb || arch.estimates_side_tasks(),
@@ -163,11 +171,21 @@ pub fn train(
     let run = RunDir(out.to_path_buf());
     let _lock = sim::lock::OutputLock::dir(out, "agent train")?;
     let (model, mut opt, mut progress, mut losses) = start_or_resume(config, &run, opts.device)?;
+    let estimator = config
+        .perception
+        .as_deref()
+        .map(|p| Estimator::load(p, config.coarse, opts.device))
+        .transpose()?;
     let end = opts
         .stop_after
         .map_or(config.max_steps, |s| s.min(config.max_steps));
     let val_set = match val {
-        Some(v) => Some(ValSet::new(v, config, mimic.and_then(|m| m.val.as_ref()))?),
+        Some(v) => Some(ValSet::new(
+            v,
+            config,
+            mimic.and_then(|m| m.val.as_ref()),
+            estimator.as_ref(),
+        )?),
         None => None,
     };
     let bar = if opts.progress {
@@ -196,7 +214,7 @@ pub fn train(
                 &loader,
                 &model,
                 &mut opt,
-                mimic,
+                (mimic, estimator.as_ref()),
                 opts.device,
                 progress.step,
             )?;
@@ -298,6 +316,15 @@ fn start_or_resume(
         let n = model.load_backbone(w)?;
         tracing::info!(tensors = n, file = %w.display(), "backbone weights loaded");
     }
+    if let (Some(dir), false) = (&config.init, run.last().exists()) {
+        let path = RunDir(dir.clone())
+            .checkpoint(Pick::Stale)
+            .ok_or_else(|| CheckpointError::NoCheckpoint { path: dir.clone() })?;
+        let ck = checkpoint::load(&path)?;
+        ck.restore_model(&mut model)?;
+        let step = ck.progress.step;
+        tracing::info!(run = %dir.display(), step, "weights from another run");
+    }
     if config.precision == Precision::Bf16 {
         model.vs.bfloat16();
     }
@@ -337,13 +364,16 @@ fn step(
     loader: &Loader,
     model: &Model,
     opt: &mut Optimizer,
-    mimic: Option<&MimicTargets>,
+    (mimic, estimator): (Option<&MimicTargets>, Option<&Estimator>),
     device: Device,
     step: u64,
 ) -> Result<loss::Loss, Error> {
     let batch = loader.next_batch()?;
     seed_step(config.seed, step);
-    let (input, targets) = batch.to_device(device);
+    let (mut input, targets) = batch.to_device(device);
+    if let Some(e) = estimator {
+        e.replace(&mut input);
+    }
     let emb = mimic.map(|m| m.train.select(&batch.index_tensor(), device));
     let term = emb.as_ref().map(|targets| loss::MimicBatch {
         targets,
@@ -479,6 +509,7 @@ struct ValSet<'a> {
     embeddings: Option<&'a Embeddings>,
     weights: loss::MimicWeights,
     drives: bool,
+    estimator: Option<&'a Estimator>,
 }
 
 impl<'a> ValSet<'a> {
@@ -486,6 +517,7 @@ impl<'a> ValSet<'a> {
         ds: &'a Dataset,
         config: &TrainConfig,
         embeddings: Option<&'a Embeddings>,
+        estimator: Option<&'a Estimator>,
     ) -> Result<Self, Error> {
         let n = if config.val_frames == 0 {
             ds.len()
@@ -517,6 +549,7 @@ impl<'a> ValSet<'a> {
             embeddings,
             weights: config.mimic_weights,
             drives: config.net.drives(),
+            estimator,
         })
     }
 
@@ -526,7 +559,10 @@ impl<'a> ValSet<'a> {
         let mut sums = loss::ValSums::default();
         for chunk in self.indices.chunks(self.batch) {
             let b = read_batch(self.ds, &mut readers, chunk, self.needs)?;
-            let (input, targets) = b.to_device(device);
+            let (mut input, targets) = b.to_device(device);
+            if let Some(e) = self.estimator {
+                e.replace(&mut input);
+            }
             tch::no_grad(|| {
                 if !self.drives {
                     // The perception network: its side-task loss alone.
