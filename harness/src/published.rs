@@ -39,6 +39,25 @@ pub fn rows(list: &[Published]) -> Vec<(String, Vec<String>)> {
         .collect()
 }
 
+/// The cells `range` of each row (e.g. 6..12: NoCrash's new-town and
+/// new-town/weather cells, the paper's Table 4) with their own Mean — the
+/// mean of the cells' leading numbers, as the paper computes its
+/// half-table means — for rows that have every one of those cells.
+pub fn part(list: &[Published], range: std::ops::Range<usize>) -> Vec<(String, Vec<String>)> {
+    let lead = |c: &str| c.split_whitespace().next()?.parse::<f64>().ok();
+    list.iter()
+        .filter_map(|p| {
+            let cells: Vec<String> = p.cells.get(range.clone())?.to_vec();
+            let values: Option<Vec<f64>> = cells.iter().map(|c| lead(c)).collect();
+            let values = values?;
+            let mean = values.iter().sum::<f64>() / values.len() as f64;
+            let mut row = cells;
+            row.push(format!("{mean:.1}"));
+            Some((p.name.clone(), row))
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     #[test]
@@ -83,5 +102,23 @@ mod tests {
         };
         assert_eq!(corl("SAM (paper)").cells[5], "92");
         assert_eq!(corl("CILRS (paper)").cells[8], "87");
+    }
+
+    #[test]
+    fn half_tables_have_the_papers_means() {
+        // Table 4 (new town): SAM 62.5, multi-task 55.7, SAM-NM 31.7; its
+        // rows without new-town cells are left out.
+        let t = super::tables();
+        let rows = super::part(&t.nocrash, 6..12);
+        let mean = |name: &str| {
+            let r = rows.iter().find(|r| r.0 == name).unwrap();
+            assert_eq!(r.1.len(), 7);
+            r.1[6].clone()
+        };
+        assert_eq!(mean("SAM (paper)"), "62.5");
+        assert_eq!(mean("Multi-task (paper)"), "55.7");
+        assert_eq!(mean("SAM-NM (paper)"), "31.7");
+        let training = super::part(&t.nocrash, 0..6);
+        assert!(!training.iter().any(|r| r.0 == "LSD (paper)"));
     }
 }

@@ -173,6 +173,9 @@ pub fn report(dir: &Path) -> Result<String, ReportError> {
             md += &table::table(&suite, score, tasks, &runs).markdown(&extra);
             md += "\n";
         }
+        if name == "nocrash" {
+            md += &halves(&suite, &runs, &published);
+        }
         for (driver, recs) in &runs {
             md += &format!("_{driver}_ — ");
             md += &infractions(recs);
@@ -183,6 +186,49 @@ pub fn report(dir: &Path) -> Result<String, ReportError> {
         return Err(ReportError::Empty(dir.to_path_buf()));
     }
     Ok(md)
+}
+
+/// NoCrash and Traffic-school in the paper's half-table layouts: the new
+/// town (its Table 4, the comparison of the ways of using the side tasks)
+/// and the training town (the supplementary versions), each with its own
+/// mean, ours beside the paper's rows.
+fn halves(
+    suite: &Suite,
+    runs: &[(String, Vec<EpisodeRecord>)],
+    published: &published::PublishedTables,
+) -> String {
+    let mut md = String::new();
+    let layouts = [
+        (
+            "New town (the paper's Table 4 layout)",
+            ["New town", "New town/weather"],
+            6..12,
+        ),
+        (
+            "Training town (the supplementary layout)",
+            ["Training", "New weather"],
+            0..6,
+        ),
+    ];
+    for (title, conditions, cells) in layouts {
+        let mut part = suite.clone();
+        part.benchmark
+            .conditions
+            .retain(|c| conditions.contains(&c.name.as_str()));
+        if part.benchmark.conditions.len() != conditions.len() {
+            continue;
+        }
+        md += &format!("### {title}\n\n");
+        for (score, list) in [
+            (Score::NoCrash, &published.nocrash),
+            (Score::TrafficSchool, &published.traffic_school),
+        ] {
+            let extra = published::part(list, cells.clone());
+            md += &table::table(&part, score, &[], runs).markdown(&extra);
+            md += "\n";
+        }
+    }
+    md
 }
 
 fn write(path: &Path, bytes: &[u8]) -> Result<(), ReportError> {
