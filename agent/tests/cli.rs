@@ -41,3 +41,58 @@ fn bad_ablation_flags_are_named() {
     let (ok, err) = train(&["mimic", "--mimic-terms", "p,m", "--mimic-hours", "5"]);
     assert!(!ok && err.contains("/nowhere/data"), "{err}");
 }
+
+/// The commands `scripts/compare` and `scripts/ablate` would run.
+fn script_commands(script: &str) -> Vec<String> {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../scripts")
+        .join(script);
+    let out = Command::new("bash")
+        .arg(&path)
+        .env("DRY", "1")
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{script}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .map(str::to_string)
+        .collect()
+}
+
+#[test]
+fn every_training_command_of_the_scripts_parses() {
+    let mut checked = 0;
+    for script in ["compare", "ablate"] {
+        for line in script_commands(script) {
+            let Some(rest) = line.strip_prefix("target/release/agent ") else {
+                continue;
+            };
+            // Pointed at data that does not exist, a command whose flags
+            // and settings are valid fails only there, naming it.
+            let args: Vec<String> = rest
+                .split_whitespace()
+                .map(|a| match a {
+                    "data/train" => "/nowhere/data".into(),
+                    "data/val" => "/nowhere/val".into(),
+                    other => other.into(),
+                })
+                .collect();
+            let out = Command::new(env!("CARGO_BIN_EXE_agent"))
+                .args(&args)
+                .output()
+                .unwrap();
+            let err = String::from_utf8_lossy(&out.stderr);
+            assert!(
+                !out.status.success() && err.contains("/nowhere/data"),
+                "{script}: {line}\n{err}"
+            );
+            checked += 1;
+        }
+    }
+    // compare: 8 networks; ablate: 3 squeeze + 3 + 2 + 4 + 2 mimic.
+    assert_eq!(checked, 8 + 14);
+}

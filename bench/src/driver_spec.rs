@@ -79,7 +79,7 @@ impl std::str::FromStr for DriverSpec {
         match s.split_once(':') {
             Some((
                 kind @ ("squeeze" | "mimic" | "sam-nm" | "cilrs" | "control-mimic" | "res-nm"
-                | "net"),
+                | "multi-task" | "net"),
                 rest,
             )) if !rest.is_empty() => {
                 let (path, pick) = match rest.rsplit_once('@') {

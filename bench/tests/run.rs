@@ -235,6 +235,11 @@ fn driver_names_parse_and_bad_ones_are_explained() {
     assert_eq!(best.name(), "squeeze-sq-best");
     let stale: DriverSpec = "squeeze:runs/sq".parse().unwrap();
     assert_eq!(stale.name(), "squeeze-sq");
+    // Every network kind of the comparison by name.
+    for kind in ["cilrs", "control-mimic", "res-nm", "multi-task"] {
+        let d: DriverSpec = format!("{kind}:runs/x").parse().unwrap();
+        assert_eq!(d.name(), format!("{kind}-x"));
+    }
     // Two-stage: a perception run and the squeeze run driving from it.
     let two: DriverSpec = "two-stage:runs/perc+runs/sq@best".parse().unwrap();
     assert_eq!(two.name(), "two-stage-perc-sq-best");
@@ -252,4 +257,46 @@ fn driver_names_parse_and_bad_ones_are_explained() {
         }
         DriverSpec::Expert => panic!("sam is a network"),
     }
+}
+
+/// Every driver `scripts/compare` and `scripts/ablate` score parses, and
+/// every benchmark they call exists.
+#[test]
+fn the_scripts_drivers_and_benchmarks_are_known() {
+    let mut drivers = 0;
+    for script in ["compare", "ablate"] {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../scripts")
+            .join(script);
+        let out = std::process::Command::new("bash")
+            .arg(&path)
+            .env("DRY", "1")
+            .output()
+            .unwrap();
+        assert!(out.status.success());
+        for line in String::from_utf8_lossy(&out.stdout).lines() {
+            let Some(rest) = line.strip_prefix("target/release/bench ") else {
+                continue;
+            };
+            let words: Vec<&str> = rest.split_whitespace().collect();
+            assert!(
+                [
+                    "nocrash",
+                    "traffic-light",
+                    "traffic-school",
+                    "corl2017-sam",
+                    "report"
+                ]
+                .contains(&words[0]),
+                "{line}"
+            );
+            if let Some(k) = words.iter().position(|w| *w == "--driver") {
+                words[k + 1]
+                    .parse::<DriverSpec>()
+                    .unwrap_or_else(|e| panic!("{line}: {e}"));
+                drivers += 1;
+            }
+        }
+    }
+    assert!(drivers > 40, "{drivers}");
 }
