@@ -5,13 +5,10 @@
 //! from (the paper's LEVA-like baseline).
 
 use std::collections::VecDeque;
-use std::path::Path;
 
 use tch::{Device, Kind, Tensor};
 
 use crate::model::{Input, Model};
-use crate::train::{NetKind, Pick, RunDir};
-use crate::{CheckpointError, Error};
 
 /// The classes efficient seg coarsens to bounding boxes: pedestrian,
 /// vehicle, traffic sign (LEVA coarsens the same kinds of object).
@@ -25,20 +22,8 @@ pub struct Estimator {
 }
 
 impl Estimator {
-    /// The perception run in `dir` (its stale-point weights, as every
-    /// teacher), coarsening its segmentation when `coarse`.
-    pub fn load(dir: &Path, coarse: bool, device: Device) -> Result<Self, Error> {
-        let (config, model, _) = RunDir(dir.to_path_buf()).load_model(device, Pick::Stale)?;
-        if config.net != NetKind::Perception {
-            return Err(CheckpointError::NotPerception {
-                path: dir.to_path_buf(),
-            }
-            .into());
-        }
-        Ok(Self { model, coarse })
-    }
-
-    /// A perception model already in memory.
+    /// A perception model (`crate::train::RunDir::load_estimator` loads a
+    /// run's), coarsening its segmentation when `coarse`.
     pub fn from_model(model: Model, coarse: bool) -> Self {
         Self { model, coarse }
     }

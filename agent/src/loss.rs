@@ -3,7 +3,6 @@
 use serde::{Deserialize, Serialize};
 use tch::{Device, Kind, Tensor};
 
-use crate::data::FRAMES_PER_HOUR;
 use crate::model::{Output, SPEED_FACTOR, SideOutputs};
 
 /// Weights of steer, throttle and brake in the control L1.
@@ -124,14 +123,6 @@ pub struct MimicBatch<'a> {
     /// (N) 1 for a frame whose annotations the loss may use, 0 for one it
     /// must not (`None`: every frame is annotated).
     pub annotated: Option<Tensor>,
-}
-
-/// (N) 1.0 where a frame's global index lies in the first `hours` of the
-/// dataset (the collector's order), else 0.0: the frames whose side-task
-/// annotations the `--mimic-hours` ablation keeps.
-pub fn annotated(index: &Tensor, hours: f64) -> Tensor {
-    let limit = (hours * FRAMES_PER_HOUR).round() as i64;
-    index.lt(limit).to_kind(Kind::Float)
 }
 
 /// Weight of the multi-task network's segmentation term (cross-entropy,

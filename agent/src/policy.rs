@@ -37,7 +37,7 @@ impl Policy {
         let perception = config
             .perception
             .as_deref()
-            .map(|p| Estimator::load(p, config.coarse, device))
+            .map(|p| RunDir(p.to_path_buf()).load_estimator(config.coarse, device))
             .transpose()?;
         let mut policy = Self::from_model(model, config, device);
         policy.perception = perception;

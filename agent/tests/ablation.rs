@@ -117,7 +117,7 @@ fn mimic_hours_mask_exactly_the_frames_of_those_hours() {
     one_thread();
     let hour = FRAMES_PER_HOUR as i64;
     let index = Tensor::from_slice(&[0i64, hour - 1, hour, 2 * hour - 1, 2 * hour]);
-    let mask = |h: f64| -> Vec<f32> { Vec::try_from(loss::annotated(&index, h)).unwrap() };
+    let mask = |h: f64| -> Vec<f32> { Vec::try_from(agent::data::annotated(&index, h)).unwrap() };
     assert_eq!(mask(1.0), vec![1.0, 1.0, 0.0, 0.0, 0.0]);
     assert_eq!(mask(2.0), vec![1.0, 1.0, 1.0, 1.0, 0.0]);
     assert_eq!(mask(0.0), vec![0.0; 5]);
@@ -128,7 +128,8 @@ fn mimic_hours_mask_exactly_the_frames_of_those_hours() {
         .forward_t(&random_input(Arch::Mimic, 5, Device::Cpu), true);
     let e = random_embeddings(5);
     let w = MimicWeights::default();
-    let masked = loss::weighted_mimic_loss(&out, &e, &w, Some(&loss::annotated(&index, 1.0)));
+    let masked =
+        loss::weighted_mimic_loss(&out, &e, &w, Some(&agent::data::annotated(&index, 1.0)));
     let rows = Tensor::from_slice(&[0i64, 1]);
     let pick = |t: &Tensor| t.index_select(0, &rows);
     let kept = agent::model::Output {
@@ -143,7 +144,7 @@ fn mimic_hours_mask_exactly_the_frames_of_those_hours() {
     let (a, b) = (masked.double_value(&[]), alone.double_value(&[]));
     assert!((a - b).abs() < 1e-6 * b, "{a} {b}");
     // …and a batch without an annotated frame gives 0 and no gradient.
-    let none = loss::weighted_mimic_loss(&out, &e, &w, Some(&loss::annotated(&index, 0.0)));
+    let none = loss::weighted_mimic_loss(&out, &e, &w, Some(&agent::data::annotated(&index, 0.0)));
     assert_eq!(none.double_value(&[]), 0.0);
     none.backward();
     assert_eq!(grad_norm(&m, "rgb_intentions."), 0.0);

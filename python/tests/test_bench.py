@@ -118,3 +118,17 @@ def test_bad_arguments_raise_clear_errors(tmp_path):
         samdrive.bench.run(lambda o: [np.nan, 1.0, 0.0], results=tmp_path, name="nan", **SMALL)
     with pytest.raises(TypeError, match="callable"):
         samdrive.bench.run(42, results=tmp_path)
+
+
+def test_corl2017_as_sam_ran_it(tmp_path):
+    # The SAM repository's CoRL suite: navigation without traffic is
+    # "Static", and its timeout is 5 km/h + 10 s.
+    r = samdrive.bench.run(expert, "corl2017-sam", name="py-expert", results=tmp_path,
+                           privileged=True, conditions="Training", traffic="Static",
+                           routes=(3, 4), reps=1, camera=False, videos="none", batch=2)
+    assert r["episodes"] == 4 and "Training Static" in r["tables"]
+    recs = samdrive.bench.records(r["dir"])
+    assert {x["task"] for x in recs} == {"Static"}
+    for x in recs:
+        assert x["timeout_s"] == pytest.approx(x["route_m"] / 1000 * 720 + 10)
+        assert x["success"], x

@@ -17,6 +17,14 @@ use crate::{DataError, Error};
 /// Frames per hour at the collector's 10 Hz.
 pub const FRAMES_PER_HOUR: f64 = 36_000.0;
 
+/// (N) 1.0 where a frame's global index lies in the first `hours` of the
+/// dataset (the collector's order), else 0.0: the frames whose side-task
+/// annotations the `--mimic-hours` ablation keeps.
+pub fn annotated(index: &Tensor, hours: f64) -> Tensor {
+    let limit = (hours * FRAMES_PER_HOUR).round() as i64;
+    index.lt(limit).to_kind(Kind::Float)
+}
+
 /// The frames of a collected dataset, in episode order.
 ///
 /// A frame's position in this order is its global index, which keys the

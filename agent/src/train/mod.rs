@@ -75,6 +75,20 @@ impl RunDir {
         TrainConfig::from_ron(&text, &path)
     }
 
+    /// This perception run (its stale-point weights, as every teacher) as
+    /// an estimator of the squeeze network's inputs, coarsening when
+    /// `coarse`.
+    pub fn load_estimator(&self, coarse: bool, device: Device) -> Result<Estimator, Error> {
+        let (config, model, _) = self.load_model(device, Pick::Stale)?;
+        if config.net != NetKind::Perception {
+            return Err(CheckpointError::NotPerception {
+                path: self.0.clone(),
+            }
+            .into());
+        }
+        Ok(Estimator::from_model(model, coarse))
+    }
+
     /// The trained model at the checkpoint `pick` names (see
     /// [`RunDir::checkpoint`]), with the progress saved beside it (its
     /// `step` identifies the weights).
@@ -174,7 +188,7 @@ pub fn train(
     let estimator = config
         .perception
         .as_deref()
-        .map(|p| Estimator::load(p, config.coarse, opts.device))
+        .map(|p| RunDir(p.to_path_buf()).load_estimator(config.coarse, opts.device))
         .transpose()?;
     let end = opts
         .stop_after
@@ -380,7 +394,7 @@ fn step(
         weights: config.mimic_weights,
         annotated: config
             .mimic_hours
-            .map(|h| loss::annotated(&batch.index_tensor(), h).to_device(device)),
+            .map(|h| crate::data::annotated(&batch.index_tensor(), h).to_device(device)),
     });
     let pred = opt.network(model).forward_t(&input, true);
     let teacher = emb.as_ref().and_then(|e| e.c.as_ref());
