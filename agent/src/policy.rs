@@ -180,26 +180,12 @@ impl Policy {
                     ),
                 }
             }
-            Arch::Mimic | Arch::Single | Arch::ResNm | Arch::MultiTask => {
-                let rgb = cams
-                    .iter()
-                    .map(|c| c.rgb.as_slice())
-                    .collect::<Vec<_>>()
-                    .concat();
-                Input {
-                    seg: None,
-                    // Channels last in memory, as the camera writes it: the
-                    // convolutions run in that layout without a copy.
-                    rgb: Some(
-                        Tensor::from_slice(&rgb)
-                            .view([n, h, w, 3])
-                            .permute([0, 3, 1, 2])
-                            .to_device(self.device),
-                    ),
-                    speed,
-                    intentions: None,
-                }
-            }
+            Arch::Mimic | Arch::Single | Arch::ResNm | Arch::MultiTask => Input {
+                seg: None,
+                rgb: Some(rgb_of(&cams, (n, h, w), self.device)),
+                speed,
+                intentions: None,
+            },
         };
         let out = tch::no_grad(|| self.model.net.forward_t(&input, false));
         let branch: Vec<i64> = frames.iter().map(|(_, c)| branch_of(*c)).collect();
@@ -215,19 +201,9 @@ impl Policy {
         speed: Tensor,
     ) -> Input {
         let perception = self.perception.as_ref().expect("a two-stage policy");
-        let rgb = cams
-            .iter()
-            .map(|c| c.rgb.as_slice())
-            .collect::<Vec<_>>()
-            .concat();
         let mut input = Input {
             seg: None,
-            rgb: Some(
-                Tensor::from_slice(&rgb)
-                    .view([n, h, w, 3])
-                    .permute([0, 3, 1, 2])
-                    .to_device(self.device),
-            ),
+            rgb: Some(rgb_of(cams, (n, h, w), self.device)),
             speed,
             intentions: None,
         };
@@ -235,6 +211,21 @@ impl Policy {
         input.rgb = None;
         input
     }
+}
+
+/// The cameras' RGB as one (N, 3, H, W) u8 tensor on `device`, channels
+/// last in memory as the camera writes it: the convolutions run in that
+/// layout without a copy.
+fn rgb_of(cams: &[&CameraImage], (n, h, w): (i64, i64, i64), device: Device) -> Tensor {
+    let rgb = cams
+        .iter()
+        .map(|c| c.rgb.as_slice())
+        .collect::<Vec<_>>()
+        .concat();
+    Tensor::from_slice(&rgb)
+        .view([n, h, w, 3])
+        .permute([0, 3, 1, 2])
+        .to_device(device)
 }
 
 /// The original's test-time post-processing: a brake below 0.05 is no

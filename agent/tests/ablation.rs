@@ -8,29 +8,14 @@ mod common;
 
 use std::path::Path;
 
-use agent::data::{Dataset, FRAMES_PER_HOUR};
+use agent::data::FRAMES_PER_HOUR;
 use agent::embed;
 use agent::loss::{self, Embeddings, MimicTerm, MimicWeights};
 use agent::model::{Arch, IntentionSet, Model, ModelConfig};
 use agent::speed::random_input;
-use agent::train::{self, MimicTargets, NetKind, Options, Pick, RunDir, TrainConfig, metrics};
+use agent::train::{self, MimicTargets, NetKind, Pick, RunDir, TrainConfig};
 use common::{one_thread, tiny_config, tiny_model};
 use tch::{Device, Kind, Tensor};
-
-fn grad_norm(m: &Model, prefix: &str) -> f64 {
-    m.vs.variables()
-        .iter()
-        .filter(|(k, t)| k.starts_with(prefix) && t.requires_grad())
-        .map(|(_, t)| {
-            let g = t.grad();
-            if g.defined() {
-                g.abs().sum(Kind::Float).double_value(&[])
-            } else {
-                0.0
-            }
-        })
-        .sum()
-}
 
 fn random_embeddings(n: i64) -> Embeddings {
     let r = |w| Tensor::rand([n, w], (Kind::Float, Device::Cpu));
@@ -51,9 +36,9 @@ fn mimic_grads(weights: MimicWeights) -> [f64; 3] {
     let e = random_embeddings(4);
     loss::weighted_mimic_loss(&out, &e, &weights, None).backward();
     [
-        grad_norm(&m, "rgb_perception."),
-        grad_norm(&m, "head.speed_in"),
-        grad_norm(&m, "rgb_intentions."),
+        common::grad_norm(&m, "rgb_perception."),
+        common::grad_norm(&m, "head.speed_in"),
+        common::grad_norm(&m, "rgb_intentions."),
     ]
 }
 
@@ -147,38 +132,14 @@ fn mimic_hours_mask_exactly_the_frames_of_those_hours() {
     let none = loss::weighted_mimic_loss(&out, &e, &w, Some(&agent::data::annotated(&index, 0.0)));
     assert_eq!(none.double_value(&[]), 0.0);
     none.backward();
-    assert_eq!(grad_norm(&m, "rgb_intentions."), 0.0);
-}
-
-fn opts() -> Options {
-    Options {
-        device: Device::Cpu,
-        progress: false,
-        stop_after: None,
-    }
-}
-
-fn synthetic(dir: &Path) -> Dataset {
-    agent::data::synthetic::write(dir, 2, 40, 7).unwrap();
-    Dataset::open(dir, None).unwrap()
-}
-
-fn logged_mimic(run: &Path) -> Vec<f64> {
-    metrics::read(&RunDir(run.to_path_buf()).metrics())
-        .unwrap()
-        .iter()
-        .filter_map(|r| match r {
-            metrics::Record::Train { mimic, .. } => Some(*mimic),
-            _ => None,
-        })
-        .collect()
+    assert_eq!(common::grad_norm(&m, "rgb_intentions."), 0.0);
 }
 
 #[test]
 fn training_honours_the_intention_subset_and_the_mimic_settings() {
     one_thread();
     let tmp = tempfile::tempdir().unwrap();
-    let ds = synthetic(&tmp.path().join("data"));
+    let ds = common::synthetic(&tmp.path().join("data"));
     // A squeeze network given the light intention only trains, is saved
     // with its subset, and gives embeddings for a mimic network.
     let sq = tmp.path().join("squeeze-light");
@@ -187,7 +148,7 @@ fn training_honours_the_intention_subset_and_the_mimic_settings() {
         intentions: light,
         ..tiny_config(NetKind::Squeeze, 4, 4)
     };
-    train::train(&cfg, &ds, None, None, &sq, &opts()).unwrap();
+    train::train(&cfg, &ds, None, None, &sq, &common::quiet()).unwrap();
     let saved = RunDir(sq.clone()).read_config().unwrap();
     assert_eq!(saved.intentions, light);
     let (_, model, _) = RunDir(sq.clone())
@@ -205,8 +166,8 @@ fn training_honours_the_intention_subset_and_the_mimic_settings() {
     };
     let run = |name: &str, cfg: TrainConfig| {
         let dir = tmp.path().join(name);
-        train::train(&cfg, &ds, None, Some(&targets), &dir, &opts()).unwrap();
-        logged_mimic(&dir)
+        train::train(&cfg, &ds, None, Some(&targets), &dir, &common::quiet()).unwrap();
+        common::logged_aux(&dir)
     };
     let none = run(
         "mimic-0h",
@@ -237,7 +198,7 @@ fn training_honours_the_intention_subset_and_the_mimic_settings() {
         None,
         Some(&targets),
         &tmp.path().join("mimic-all"),
-        &opts(),
+        &common::quiet(),
     )
     .unwrap_err();
     assert!(e.to_string().contains("config"), "{e}");

@@ -6,32 +6,14 @@
 
 mod common;
 
-use std::path::Path;
-use std::sync::Arc;
-
-use agent::data::Dataset;
 use agent::embed;
 use agent::loss::{self, Targets};
 use agent::model::{Arch, Model};
 use agent::policy::Policy;
 use agent::speed::random_input;
-use agent::train::{self, MimicTargets, NetKind, Options, Pick, RunDir};
+use agent::train::{self, MimicTargets, NetKind, Pick, RunDir};
 use common::{one_thread, tiny_config, tiny_model};
-use sim::Town;
-use sim::driver::Driver;
-use sim::episode::Episode;
-use sim::render::Renderer;
-use sim::weather::Weather;
-use sim::world::Scenario;
 use tch::{Device, Kind, Tensor};
-
-fn opts() -> Options {
-    Options {
-        device: Device::Cpu,
-        progress: false,
-        stop_after: None,
-    }
-}
 
 #[test]
 fn the_whitebox_loss_is_the_control_loss_on_every_branch() {
@@ -91,16 +73,11 @@ fn the_whitebox_loss_is_the_control_loss_on_every_branch() {
     assert!(whitebox.iter().all(|&g| g > 0.0), "{whitebox:?}");
 }
 
-fn synthetic(dir: &Path) -> Dataset {
-    agent::data::synthetic::write(dir, 2, 40, 7).unwrap();
-    Dataset::open(dir, None).unwrap()
-}
-
 #[test]
 fn control_mimic_trains_from_the_squeeze_controls_round_trips_and_drives() {
     one_thread();
     let tmp = tempfile::tempdir().unwrap();
-    let ds = synthetic(&tmp.path().join("data"));
+    let ds = common::synthetic(&tmp.path().join("data"));
     let sq = tmp.path().join("squeeze");
     train::train(
         &tiny_config(NetKind::Squeeze, 4, 6),
@@ -108,7 +85,7 @@ fn control_mimic_trains_from_the_squeeze_controls_round_trips_and_drives() {
         None,
         None,
         &sq,
-        &opts(),
+        &common::quiet(),
     )
     .unwrap();
     // The cache holds the teacher's controls for every branch, equal to
@@ -142,7 +119,7 @@ fn control_mimic_trains_from_the_squeeze_controls_round_trips_and_drives() {
     let run = tmp.path().join("control-mimic");
     let mut cfg = tiny_config(NetKind::ControlMimic, 8, 60);
     cfg.log_every = 10;
-    train::train(&cfg, &ds, None, Some(&targets), &run, &opts()).unwrap();
+    train::train(&cfg, &ds, None, Some(&targets), &run, &common::quiet()).unwrap();
     let losses = common::train_losses(&run);
     assert_eq!(losses.len(), 6);
     assert!(
@@ -150,7 +127,15 @@ fn control_mimic_trains_from_the_squeeze_controls_round_trips_and_drives() {
         "control-mimic loss did not fall: {losses:?}"
     );
     // Without the squeeze network's outputs it refuses to train.
-    let e = train::train(&cfg, &ds, None, None, &tmp.path().join("x"), &opts()).unwrap_err();
+    let e = train::train(
+        &cfg,
+        &ds,
+        None,
+        None,
+        &tmp.path().join("x"),
+        &common::quiet(),
+    )
+    .unwrap_err();
     assert!(e.to_string().contains("--squeeze"), "{e}");
 
     // Its checkpoint is its own network, of the mimic architecture.
@@ -162,28 +147,5 @@ fn control_mimic_trains_from_the_squeeze_controls_round_trips_and_drives() {
 
     // It drives: a few frames of a Town01 route from its camera.
     let mut policy = Policy::load(&run, Device::Cpu, Pick::Last).unwrap();
-    let town = Arc::new(Town::load(sim::assets::town_path("Town01")).unwrap());
-    let weather = Weather::load_id(&sim::assets::data_root().join("weathers"), 1).unwrap();
-    let mut renderer = Renderer::new().unwrap();
-    let scene = renderer.prepare(&town).unwrap();
-    let scenario = Scenario {
-        town,
-        weather: 1,
-        vehicles: 0,
-        pedestrians: 0,
-        seed: 0,
-        ego: Some(105),
-    };
-    let mut ep = Episode::new(scenario, 29).unwrap();
-    policy.reset(ep.info());
-    assert!(policy.needs_camera());
-    for _ in 0..10 {
-        let cam = renderer.render(&scene, ep.world(), &weather).unwrap();
-        let control = {
-            let obs = ep.observe(Some(&cam));
-            policy.act(&obs, ep.command())
-        };
-        assert!(control.steer.abs() <= 1.0 && (0.0..=1.0).contains(&control.throttle));
-        ep.step(control);
-    }
+    common::drive_town01(&mut policy, 10, |_, _, _, _| {});
 }

@@ -177,21 +177,6 @@ fn mimic_loss_by_hand_and_zero_when_embeddings_match() {
     assert_eq!(loss::mimic_loss(&o, &same).double_value(&[]), 0.0);
 }
 
-fn grad_norm(m: &Model, prefix: &str) -> f64 {
-    m.vs.variables()
-        .iter()
-        .filter(|(k, t)| k.starts_with(prefix) && t.requires_grad())
-        .map(|(_, t)| {
-            let g = t.grad();
-            if g.defined() {
-                g.abs().sum(Kind::Float).double_value(&[])
-            } else {
-                0.0
-            }
-        })
-        .sum()
-}
-
 #[test]
 fn gradients_reach_both_resnets_of_the_mimic_network() {
     one_thread();
@@ -212,9 +197,9 @@ fn gradients_reach_both_resnets_of_the_mimic_network() {
     loss::loss(&out, &random_targets(4, Device::Cpu), Some(&e))
         .total
         .backward();
-    assert!(grad_norm(&m, "rgb_perception.conv1") > 0.0);
-    assert!(grad_norm(&m, "rgb_intentions.conv1") > 0.0);
-    assert!(grad_norm(&m, "head.speed_in") > 0.0);
+    assert!(common::grad_norm(&m, "rgb_perception.conv1") > 0.0);
+    assert!(common::grad_norm(&m, "rgb_intentions.conv1") > 0.0);
+    assert!(common::grad_norm(&m, "head.speed_in") > 0.0);
 }
 
 #[test]

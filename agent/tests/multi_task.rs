@@ -5,23 +5,13 @@
 
 mod common;
 
-use std::path::Path;
-use std::sync::Arc;
-
-use agent::data::Dataset;
 use agent::model::{Arch, Model};
 use agent::policy::Policy;
 use agent::quality::{self, IouCounts};
 use agent::speed::random_input;
-use agent::train::{self, NetKind, Options, Pick, RunDir, metrics};
+use agent::train::{self, NetKind, Pick, RunDir};
 use common::{one_thread, tiny_config, tiny_model};
-use sim::Town;
-use sim::driver::Driver;
-use sim::episode::Episode;
-use sim::render::Renderer;
-use sim::weather::Weather;
-use sim::world::Scenario;
-use tch::{Device, Kind, Tensor};
+use tch::{Device, Tensor};
 
 #[test]
 fn iou_by_hand() {
@@ -57,27 +47,16 @@ fn the_decoders_estimate_full_frames_in_training_and_not_when_driving() {
     let labels = input.seg.as_ref().unwrap();
     let ints = input.intentions.as_ref().unwrap();
     agent::loss::side_task_loss(side, labels, ints).backward();
-    let grad = |prefix: &str| -> f64 {
-        m.vs.variables()
-            .iter()
-            .filter(|(k, t)| k.starts_with(prefix) && t.requires_grad())
-            .map(|(_, t)| {
-                let g = t.grad();
-                if g.defined() {
-                    g.abs().sum(Kind::Float).double_value(&[])
-                } else {
-                    0.0
-                }
-            })
-            .sum()
-    };
     for prefix in [
         "seg_decoder.",
         "intention_decoder.",
         "rgb_perception.layer1.",
         "rgb_intentions.",
     ] {
-        assert!(grad(prefix) > 0.0, "no side-task gradient in {prefix}");
+        assert!(
+            common::grad_norm(&m, prefix) > 0.0,
+            "no side-task gradient in {prefix}"
+        );
     }
     // Driving runs no decoder; `estimate` does, in eval mode.
     let drive = tch::no_grad(|| m.net.forward_t(&input, false));
@@ -87,33 +66,16 @@ fn the_decoders_estimate_full_frames_in_training_and_not_when_driving() {
     assert!(est.side.is_some());
 }
 
-fn synthetic(dir: &Path) -> Dataset {
-    agent::data::synthetic::write(dir, 2, 40, 7).unwrap();
-    Dataset::open(dir, None).unwrap()
-}
-
 #[test]
 fn multi_task_trains_is_measured_round_trips_and_drives() {
     one_thread();
     let tmp = tempfile::tempdir().unwrap();
-    let ds = synthetic(&tmp.path().join("data"));
+    let ds = common::synthetic(&tmp.path().join("data"));
     let run = tmp.path().join("multi-task");
     let mut cfg = tiny_config(NetKind::MultiTask, 8, 60);
     cfg.log_every = 10;
-    let opts = Options {
-        device: Device::Cpu,
-        progress: false,
-        stop_after: None,
-    };
-    train::train(&cfg, &ds, None, None, &run, &opts).unwrap();
-    let side: Vec<f64> = metrics::read(&RunDir(run.clone()).metrics())
-        .unwrap()
-        .iter()
-        .filter_map(|r| match r {
-            metrics::Record::Train { mimic, .. } => Some(*mimic),
-            _ => None,
-        })
-        .collect();
+    train::train(&cfg, &ds, None, None, &run, &common::quiet()).unwrap();
+    let side = common::logged_aux(&run);
     assert_eq!(side.len(), 6);
     assert!(
         side[5] < 0.8 * side[0],
@@ -133,27 +95,5 @@ fn multi_task_trains_is_measured_round_trips_and_drives() {
     assert!(e.to_string().contains("multi-task"), "{e}");
 
     let mut policy = Policy::load(&run, Device::Cpu, Pick::Last).unwrap();
-    let town = Arc::new(Town::load(sim::assets::town_path("Town01")).unwrap());
-    let weather = Weather::load_id(&sim::assets::data_root().join("weathers"), 1).unwrap();
-    let mut renderer = Renderer::new().unwrap();
-    let scene = renderer.prepare(&town).unwrap();
-    let scenario = Scenario {
-        town,
-        weather: 1,
-        vehicles: 0,
-        pedestrians: 0,
-        seed: 0,
-        ego: Some(105),
-    };
-    let mut ep = Episode::new(scenario, 29).unwrap();
-    policy.reset(ep.info());
-    for _ in 0..10 {
-        let cam = renderer.render(&scene, ep.world(), &weather).unwrap();
-        let control = {
-            let obs = ep.observe(Some(&cam));
-            policy.act(&obs, ep.command())
-        };
-        assert!(control.steer.abs() <= 1.0 && (0.0..=1.0).contains(&control.throttle));
-        ep.step(control);
-    }
+    common::drive_town01(&mut policy, 10, |_, _, _, _| {});
 }

@@ -4,21 +4,11 @@
 
 mod common;
 
-use std::path::Path;
-use std::sync::Arc;
-
-use agent::data::Dataset;
 use agent::model::{Arch, Backbone, Depth, Model, ModelConfig, ResNet};
 use agent::policy::Policy;
 use agent::speed::random_input;
-use agent::train::{self, NetKind, Options, Pick, Profile, RunDir, TrainConfig};
+use agent::train::{self, NetKind, Pick, Profile, RunDir, TrainConfig};
 use common::{one_thread, tiny_config};
-use sim::Town;
-use sim::driver::Driver;
-use sim::episode::Episode;
-use sim::render::Renderer;
-use sim::weather::Weather;
-use sim::world::Scenario;
 use tch::{Device, Kind, nn};
 
 /// Trainable scalars of a ResNet at full width, without its fc (whose
@@ -118,26 +108,16 @@ fn a_folded_bottleneck_network_computes_what_the_unfolded_one_does() {
     assert_eq!(plain.i.size(), [3, 128]);
 }
 
-fn synthetic(dir: &Path) -> Dataset {
-    agent::data::synthetic::write(dir, 2, 40, 7).unwrap();
-    Dataset::open(dir, None).unwrap()
-}
-
 #[test]
 fn res_nm_trains_round_trips_and_drives() {
     one_thread();
     let tmp = tempfile::tempdir().unwrap();
-    let ds = synthetic(&tmp.path().join("data"));
+    let ds = common::synthetic(&tmp.path().join("data"));
     let run = tmp.path().join("res-nm");
     let mut cfg = tiny_config(NetKind::ResNm, 8, 60);
     cfg.backbone.depth = Depth::ResNet50;
     cfg.log_every = 10;
-    let opts = Options {
-        device: Device::Cpu,
-        progress: false,
-        stop_after: None,
-    };
-    train::train(&cfg, &ds, None, None, &run, &opts).unwrap();
+    train::train(&cfg, &ds, None, None, &run, &common::quiet()).unwrap();
     let losses = common::train_losses(&run);
     assert!(
         losses[losses.len() - 1] < 0.8 * losses[0],
@@ -151,27 +131,5 @@ fn res_nm_trains_round_trips_and_drives() {
     assert_eq!(model.net.config().backbone.depth, Depth::ResNet50);
 
     let mut policy = Policy::load(&run, Device::Cpu, Pick::Last).unwrap();
-    let town = Arc::new(Town::load(sim::assets::town_path("Town01")).unwrap());
-    let weather = Weather::load_id(&sim::assets::data_root().join("weathers"), 1).unwrap();
-    let mut renderer = Renderer::new().unwrap();
-    let scene = renderer.prepare(&town).unwrap();
-    let scenario = Scenario {
-        town,
-        weather: 1,
-        vehicles: 0,
-        pedestrians: 0,
-        seed: 0,
-        ego: Some(105),
-    };
-    let mut ep = Episode::new(scenario, 29).unwrap();
-    policy.reset(ep.info());
-    for _ in 0..10 {
-        let cam = renderer.render(&scene, ep.world(), &weather).unwrap();
-        let control = {
-            let obs = ep.observe(Some(&cam));
-            policy.act(&obs, ep.command())
-        };
-        assert!(control.steer.abs() <= 1.0 && (0.0..=1.0).contains(&control.throttle));
-        ep.step(control);
-    }
+    common::drive_town01(&mut policy, 10, |_, _, _, _| {});
 }

@@ -6,35 +6,14 @@
 mod common;
 
 use std::path::Path;
-use std::sync::Arc;
 
-use agent::data::Dataset;
 use agent::embed;
 use agent::loss::{MimicTerm, MimicWeights};
 use agent::model::{Arch, Input, Model};
 use agent::policy::Policy;
-use agent::train::{self, MimicTargets, NetKind, Options, Pick, RunDir, TrainConfig, metrics};
+use agent::train::{self, MimicTargets, NetKind, Pick, RunDir, TrainConfig, metrics};
 use common::{one_thread, tiny_config};
-use sim::Town;
-use sim::driver::Driver;
-use sim::episode::Episode;
-use sim::render::Renderer;
-use sim::weather::Weather;
-use sim::world::Scenario;
 use tch::{Device, Kind, Tensor};
-
-fn opts() -> Options {
-    Options {
-        device: Device::Cpu,
-        progress: false,
-        stop_after: None,
-    }
-}
-
-fn synthetic(dir: &Path) -> Dataset {
-    agent::data::synthetic::write(dir, 2, 40, 7).unwrap();
-    Dataset::open(dir, None).unwrap()
-}
 
 fn records(run: &Path) -> Vec<metrics::Record> {
     metrics::read(&RunDir(run.to_path_buf()).metrics()).unwrap()
@@ -44,8 +23,8 @@ fn records(run: &Path) -> Vec<metrics::Record> {
 fn perception_two_stage_and_feature_mimic() {
     one_thread();
     let tmp = tempfile::tempdir().unwrap();
-    let ds = synthetic(&tmp.path().join("data"));
-    let val = synthetic(&tmp.path().join("val"));
+    let ds = common::synthetic(&tmp.path().join("data"));
+    let val = common::synthetic(&tmp.path().join("val"));
 
     // The perception network learns the side tasks only: its side loss
     // falls, no control loss is logged, its driving head never moves, and
@@ -56,7 +35,7 @@ fn perception_two_stage_and_feature_mimic() {
         val_every: 30,
         ..tiny_config(NetKind::Perception, 8, 60)
     };
-    train::train(&cfg, &ds, Some(&val), None, &perception, &opts()).unwrap();
+    train::train(&cfg, &ds, Some(&val), None, &perception, &common::quiet()).unwrap();
     let recs = records(&perception);
     let side: Vec<(f64, f64)> = recs
         .iter()
@@ -102,7 +81,7 @@ fn perception_two_stage_and_feature_mimic() {
         log_every: 2,
         ..tiny_config(NetKind::Mimic, 4, 4)
     };
-    train::train(&cfg, &ds, None, Some(&targets), &fm, &opts()).unwrap();
+    train::train(&cfg, &ds, None, Some(&targets), &fm, &common::quiet()).unwrap();
     assert!(records(&fm).iter().any(|r| matches!(r,
         metrics::Record::Train { mimic, .. } if *mimic > 0.0)));
 
@@ -115,7 +94,7 @@ fn perception_two_stage_and_feature_mimic() {
         None,
         None,
         &squeeze,
-        &opts(),
+        &common::quiet(),
     )
     .unwrap();
     let e = Policy::two_stage(&squeeze, &perception, Device::Cpu, Pick::Last).unwrap_err();
@@ -125,59 +104,39 @@ fn perception_two_stage_and_feature_mimic() {
         .load_model(Device::Cpu, Pick::Last)
         .unwrap();
 
-    let town = Arc::new(Town::load(sim::assets::town_path("Town01")).unwrap());
-    let weather = Weather::load_id(&sim::assets::data_root().join("weathers"), 1).unwrap();
-    let mut renderer = Renderer::new().unwrap();
-    let scene = renderer.prepare(&town).unwrap();
-    let scenario = Scenario {
-        town,
-        weather: 1,
-        vehicles: 0,
-        pedestrians: 0,
-        seed: 0,
-        ego: Some(105),
-    };
-    let mut ep = Episode::new(scenario, 29).unwrap();
-    policy.reset(ep.info());
-    for frame in 0..10 {
-        let cam = renderer.render(&scene, ep.world(), &weather).unwrap();
-        let control = {
-            let obs = ep.observe(Some(&cam));
-            if frame == 0 {
-                let got = policy.predict_batch(&[(&obs, ep.command())])[0];
-                let rgb = Tensor::from_slice(&cam.rgb)
-                    .view([1, cam.height as i64, cam.width as i64, 3])
-                    .permute([0, 3, 1, 2]);
-                let speed = Tensor::from_slice(&[obs.speed as f32]);
-                let seen = Input {
-                    seg: None,
-                    rgb: Some(rgb),
-                    speed: speed.shallow_clone(),
-                    intentions: None,
-                };
-                let side = tch::no_grad(|| trained.net.estimate(&seen)).side.unwrap();
-                let by_hand = Input {
-                    seg: Some(side.labels()),
-                    rgb: None,
-                    speed,
-                    intentions: Some(side.intentions.clamp(0.0, 1.0)),
-                };
-                let out = tch::no_grad(|| sq.net.forward_t(&by_hand, false));
-                let b = agent::data::branch_of(ep.command()).max(0);
-                let want: Vec<f32> =
-                    Vec::try_from(out.branches.get(0).get(b).to_kind(Kind::Float)).unwrap();
-                for k in 0..3 {
-                    assert!(
-                        (got[k] - want[k] as f64).abs() < 1e-4,
-                        "{got:?} vs {want:?}"
-                    );
-                }
+    common::drive_town01(&mut policy, 10, |frame, policy, obs, command| {
+        if frame == 0 {
+            let got = policy.predict_batch(&[(obs, command)])[0];
+            let cam = obs.camera.unwrap();
+            let rgb = Tensor::from_slice(&cam.rgb)
+                .view([1, cam.height as i64, cam.width as i64, 3])
+                .permute([0, 3, 1, 2]);
+            let speed = Tensor::from_slice(&[obs.speed as f32]);
+            let seen = Input {
+                seg: None,
+                rgb: Some(rgb),
+                speed: speed.shallow_clone(),
+                intentions: None,
+            };
+            let side = tch::no_grad(|| trained.net.estimate(&seen)).side.unwrap();
+            let by_hand = Input {
+                seg: Some(side.labels()),
+                rgb: None,
+                speed,
+                intentions: Some(side.intentions.clamp(0.0, 1.0)),
+            };
+            let out = tch::no_grad(|| sq.net.forward_t(&by_hand, false));
+            let b = agent::data::branch_of(command).max(0);
+            let want: Vec<f32> =
+                Vec::try_from(out.branches.get(0).get(b).to_kind(Kind::Float)).unwrap();
+            for k in 0..3 {
+                assert!(
+                    (got[k] - want[k] as f64).abs() < 1e-4,
+                    "{got:?} vs {want:?}"
+                );
             }
-            policy.act(&obs, ep.command())
-        };
-        assert!(control.steer.abs() <= 1.0 && (0.0..=1.0).contains(&control.throttle));
-        ep.step(control);
-    }
+        }
+    });
     assert_eq!(trained.net.config().arch, Arch::MultiTask);
 
     // Two-stage-F: the squeeze network fine-tuned on the estimates, from
@@ -189,7 +148,7 @@ fn perception_two_stage_and_feature_mimic() {
         init: Some(squeeze.clone()),
         ..tiny_config(NetKind::Squeeze, 4, 3)
     };
-    train::train(&cfg, &ds, None, None, &f, &opts()).unwrap();
+    train::train(&cfg, &ds, None, None, &f, &common::quiet()).unwrap();
     let policy = Policy::load(&f, Device::Cpu, Pick::Last).unwrap();
     assert_eq!(
         policy.config().perception.as_deref(),
@@ -212,7 +171,7 @@ fn perception_two_stage_and_feature_mimic() {
         coarse: true,
         ..tiny_config(NetKind::Squeeze, 4, 3)
     };
-    train::train(&cfg, &ds, None, None, &coarse, &opts()).unwrap();
+    train::train(&cfg, &ds, None, None, &coarse, &common::quiet()).unwrap();
     assert!(
         Policy::load(&coarse, Device::Cpu, Pick::Last)
             .unwrap()

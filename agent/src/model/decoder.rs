@@ -10,7 +10,7 @@ use tch::{Kind, Tensor};
 
 use super::CLASSES;
 use super::head::{EMBED, PERCEPTION};
-use super::resnet::{Backbone, linear};
+use super::resnet::{Backbone, bn, linear};
 
 /// A transposed convolution (no bias) whose output padding is chosen at
 /// each call so that its output has the size of the encoder map it meets
@@ -56,15 +56,6 @@ impl Deconv {
             [1, 1],
         )
     }
-}
-
-fn bn(p: nn::Path, c: i64) -> nn::BatchNorm {
-    let cfg = nn::BatchNormConfig {
-        ws_init: nn::Init::Const(1.0),
-        bs_init: nn::Init::Const(0.0),
-        ..Default::default()
-    };
-    nn::batch_norm2d(p, c, cfg)
 }
 
 fn conv3(p: nn::Path, cin: i64, cout: i64) -> nn::Conv2D {

@@ -73,7 +73,7 @@ fn conv(p: nn::Path, cin: i64, cout: i64, k: i64, stride: i64, pad: i64) -> nn::
 }
 
 /// BN with weight 1 and bias 0, as torchvision initialises it.
-fn bn(p: nn::Path, c: i64) -> nn::BatchNorm {
+pub(crate) fn bn(p: nn::Path, c: i64) -> nn::BatchNorm {
     let cfg = nn::BatchNormConfig {
         ws_init: nn::Init::Const(1.0),
         bs_init: nn::Init::Const(0.0),
