@@ -35,14 +35,8 @@ impl Estimator {
     /// # Panics
     /// When `input` has no RGB.
     pub fn replace(&self, input: &mut Input) {
-        let seen = Input {
-            seg: None,
-            rgb: input.rgb.as_ref().map(Tensor::shallow_clone),
-            speed: input.speed.shallow_clone(),
-            intentions: None,
-        };
-        assert!(seen.rgb.is_some(), "estimates are made from RGB");
-        let side = tch::no_grad(|| self.model.net.estimate(&seen))
+        // The perception network reads the RGB (and speed) alone.
+        let side = tch::no_grad(|| self.model.net.estimate(input))
             .side
             .expect("a perception network estimates the side tasks");
         let labels = side.labels();

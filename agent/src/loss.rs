@@ -172,8 +172,9 @@ pub struct Embeddings {
     /// (N, 128) intentions.
     pub i: Tensor,
     /// (N, 4, 3) the squeeze network's raw steer, throttle and brake for
-    /// every command branch: the control mimic's targets (`None` for a
-    /// cache written before they were kept).
+    /// every command branch: the control mimic's targets. Every set
+    /// `crate::embed` computes or reads has them (an older cache without
+    /// them is recomputed); `None` only for embeddings made by hand.
     pub c: Option<Tensor>,
 }
 

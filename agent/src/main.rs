@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use agent::data::Dataset;
 use agent::embed;
 use agent::loss::MimicTerm;
-use agent::model::{Arch, IntentionSet};
+use agent::model::IntentionSet;
 use agent::speed::{self, Precision};
 use agent::train::{self, MimicTargets, NetKind, Options, Pick, Profile, TrainConfig};
 use anyhow::{Context, Result, bail};
@@ -650,14 +650,11 @@ fn bench_cmd(
         NetKind::ResNm,
         NetKind::MultiTask,
     ];
-    let archs = nets.map(NetKind::arch);
-    let config = |arch: Arch| {
-        let net = nets[archs.iter().position(|&a| a == arch).unwrap_or(0)];
-        TrainConfig::profile(profile, net).model()
-    };
-    for arch in archs {
+    let configs = nets.map(|net| TrainConfig::profile(profile, net).model());
+    for config in configs {
+        let arch = config.arch;
         for &p in precisions {
-            let t = speed::train_step(config(arch), n, device, p, iters);
+            let t = speed::train_step(config, n, device, p, iters);
             println!(
                 "{:<9} {:<6} {:>15.1} {:>22}",
                 format!("{arch:?}"),
@@ -671,10 +668,11 @@ fn bench_cmd(
         "\n{:<9} {:<6} {:>6} {:>10} {:>10} {:>9}",
         "network", "format", "batch", "ms/call", "ms/frame", "frames/s"
     );
-    for arch in archs {
+    for config in configs {
+        let arch = config.arch;
         for &p in precisions.iter().filter(|&&p| p != Precision::Mixed) {
             for &b in infer_batches {
-                let ms = speed::inference(config(arch), device, p, b, iters * 4);
+                let ms = speed::inference(config, device, p, b, iters * 4);
                 println!(
                     "{:<9} {:<6} {:>6} {:>10.2} {:>10.3} {:>9.0}",
                     format!("{arch:?}"),

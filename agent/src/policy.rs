@@ -37,7 +37,7 @@ impl Policy {
         let perception = config
             .perception
             .as_deref()
-            .map(|p| RunDir(p.to_path_buf()).load_estimator(config.coarse, device))
+            .map(|p| RunDir(p.to_path_buf()).load_estimator(Pick::Stale, config.coarse, device))
             .transpose()?;
         let mut policy = Self::from_model(model, config, device);
         policy.perception = perception;
@@ -107,18 +107,15 @@ impl Policy {
         pick: Pick,
     ) -> Result<Self, Error> {
         let mut policy = Self::load(squeeze, device, pick)?;
-        let (pc, pm, _) = RunDir(perception.to_path_buf()).load_model(device, pick)?;
-        if policy.model.net.config().arch != Arch::Squeeze
-            || pc.net != crate::train::NetKind::Perception
-            || policy.perception.is_some()
-        {
+        if policy.model.net.config().arch != Arch::Squeeze || policy.perception.is_some() {
             return Err(crate::CheckpointError::NotTwoStage {
                 perception: perception.to_path_buf(),
                 squeeze: squeeze.to_path_buf(),
             }
             .into());
         }
-        policy.perception = Some(Estimator::from_model(pm, false));
+        policy.perception =
+            Some(RunDir(perception.to_path_buf()).load_estimator(pick, false, device)?);
         Ok(policy)
     }
 

@@ -56,10 +56,7 @@ impl std::str::FromStr for DriverSpec {
             });
         }
         if let Some(rest) = s.strip_prefix("two-stage:") {
-            let (runs, pick) = match rest.rsplit_once('@') {
-                Some((r, k)) if !r.is_empty() => (r, k.parse::<Pick>()?),
-                _ => (rest, Pick::Stale),
-            };
+            let (runs, pick) = split_pick(rest)?;
             let Some((perception, squeeze)) = runs
                 .split_once('+')
                 .filter(|(a, b)| !a.is_empty() && !b.is_empty())
@@ -82,10 +79,7 @@ impl std::str::FromStr for DriverSpec {
                 | "multi-task" | "net"),
                 rest,
             )) if !rest.is_empty() => {
-                let (path, pick) = match rest.rsplit_once('@') {
-                    Some((p, k)) if !p.is_empty() => (p, k.parse::<Pick>()?),
-                    _ => (rest, Pick::Stale),
-                };
+                let (path, pick) = split_pick(rest)?;
                 Ok(Self::Network {
                     kind: kind.to_string(),
                     path: PathBuf::from(path),
@@ -98,6 +92,14 @@ impl std::str::FromStr for DriverSpec {
                 "unknown driver '{s}': expected expert, a shipped network (squeeze, sam, sam-nm), squeeze:RUN_DIR, mimic:RUN_DIR, sam-nm:RUN_DIR, cilrs:RUN_DIR, control-mimic:RUN_DIR, res-nm:RUN_DIR, multi-task:RUN_DIR, two-stage:PERCEPTION_RUN+SQUEEZE_RUN or net:RUN_DIR (optionally @stale, @best or @last)"
             )),
         }
+    }
+}
+
+/// `RUN@best` → (`RUN`, best); no suffix: where early stopping fired.
+fn split_pick(rest: &str) -> Result<(&str, Pick), String> {
+    match rest.rsplit_once('@') {
+        Some((r, k)) if !r.is_empty() => Ok((r, k.parse::<Pick>()?)),
+        _ => Ok((rest, Pick::Stale)),
     }
 }
 

@@ -75,11 +75,16 @@ impl RunDir {
         TrainConfig::from_ron(&text, &path)
     }
 
-    /// This perception run (its stale-point weights, as every teacher) as
-    /// an estimator of the squeeze network's inputs, coarsening when
-    /// `coarse`.
-    pub fn load_estimator(&self, coarse: bool, device: Device) -> Result<Estimator, Error> {
-        let (config, model, _) = self.load_model(device, Pick::Stale)?;
+    /// This perception run at checkpoint `pick` (a teacher's is its stale
+    /// point) as an estimator of the squeeze network's inputs, coarsening
+    /// when `coarse`.
+    pub fn load_estimator(
+        &self,
+        pick: Pick,
+        coarse: bool,
+        device: Device,
+    ) -> Result<Estimator, Error> {
+        let (config, model, _) = self.load_model(device, pick)?;
         if config.net != NetKind::Perception {
             return Err(CheckpointError::NotPerception {
                 path: self.0.clone(),
@@ -188,7 +193,7 @@ pub fn train(
     let estimator = config
         .perception
         .as_deref()
-        .map(|p| RunDir(p.to_path_buf()).load_estimator(config.coarse, opts.device))
+        .map(|p| RunDir(p.to_path_buf()).load_estimator(Pick::Stale, config.coarse, opts.device))
         .transpose()?;
     let end = opts
         .stop_after
@@ -388,35 +393,41 @@ fn step(
     if let Some(e) = estimator {
         e.replace(&mut input);
     }
-    let emb = mimic.map(|m| m.train.select(&batch.index_tensor(), device));
+    let index = batch.index_tensor();
+    let emb = mimic.map(|m| m.train.select(&index, device));
     let term = emb.as_ref().map(|targets| loss::MimicBatch {
         targets,
         weights: config.mimic_weights,
         annotated: config
             .mimic_hours
-            .map(|h| crate::data::annotated(&batch.index_tensor(), h).to_device(device)),
+            .map(|h| crate::data::annotated(&index, h).to_device(device)),
     });
     let pred = opt.network(model).forward_t(&input, true);
-    let teacher = emb.as_ref().and_then(|e| e.c.as_ref());
-    let mut l = match (config.net, teacher) {
-        (NetKind::ControlMimic, Some(c)) => loss::loss_whitebox(&pred, &targets, c),
-        _ => loss::loss_mimicking(&pred, &targets, term.as_ref()),
+    let side = match (&pred.side, &input.seg, &input.intentions) {
+        (Some(side), Some(labels), Some(ints)) => Some(loss::side_task_loss(side, labels, ints)),
+        _ => None,
     };
-    if let (Some(side), Some(labels), Some(ints)) = (&pred.side, &input.seg, &input.intentions) {
-        let s = loss::side_task_loss(side, labels, ints);
-        l.mimic += s.double_value(&[]);
-        if config.net.drives() {
-            l.total = &l.total + s;
-        } else {
-            // The perception network learns the side tasks alone.
-            l = loss::Loss {
-                control: 0.0,
-                speed: 0.0,
-                mimic: s.double_value(&[]),
-                total: s,
+    let teacher = emb.as_ref().and_then(|e| e.c.as_ref());
+    let l = match (config.net, teacher, side) {
+        // The perception network learns the side tasks alone.
+        (NetKind::Perception, _, Some(s)) => loss::Loss {
+            control: 0.0,
+            speed: 0.0,
+            mimic: s.double_value(&[]),
+            total: s,
+        },
+        (net, teacher, side) => {
+            let mut l = match (net, teacher) {
+                (NetKind::ControlMimic, Some(c)) => loss::loss_whitebox(&pred, &targets, c),
+                _ => loss::loss_mimicking(&pred, &targets, term.as_ref()),
             };
+            if let Some(s) = side {
+                l.mimic += s.double_value(&[]);
+                l.total = &l.total + s;
+            }
+            l
         }
-    }
+    };
     opt.zero_grad();
     l.total.backward();
     opt.step();
