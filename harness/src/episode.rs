@@ -13,7 +13,9 @@ use sim::render::{Renderer, TownScene};
 use sim::weather::Weather;
 use sim::world::{Control, Scenario};
 
-use crate::judge::{End, Judge, Rules};
+use sim::judged::Judged;
+
+use crate::judge::{End, Rules};
 use crate::record::{EpisodeRecord, EpisodeSpec};
 use crate::suite::Suite;
 use crate::tape::Tape;
@@ -44,28 +46,25 @@ pub struct Camera<'a> {
     pub scene: &'a TownScene,
 }
 
-/// An episode under way with its judge: what both runners (one episode
-/// per worker, and lockstep batches) step frame by frame.
+/// An episode of a suite under way with its judge: what both runners (one
+/// episode per worker, and lockstep batches) step frame by frame.
 pub struct Running {
     /// What is being run.
     pub spec: EpisodeSpec,
-    /// The episode.
-    pub ep: Episode,
-    judge: Judge,
-    rules: Rules,
-    route_m: f64,
+    /// The episode and its judge.
+    pub judged: Judged,
 }
 
 impl Running {
     /// Builds the episode's world and route and its judge.
     pub fn start(spec: &EpisodeSpec, suite: &Suite, town: Arc<Town>) -> Result<Self, RunError> {
-        let goal_pos = town
-            .spawn_points()
-            .get(spec.goal)
-            .ok_or_else(|| {
-                RunError::Setup(format!("{} has no spawn point {}", town.name(), spec.goal))
-            })?
-            .pos;
+        if spec.goal >= town.spawn_points().len() {
+            return Err(RunError::Setup(format!(
+                "{} has no spawn point {}",
+                town.name(),
+                spec.goal
+            )));
+        }
         let scenario = Scenario {
             town: town.clone(),
             weather: spec.key.weather,
@@ -74,49 +73,50 @@ impl Running {
             seed: spec.seed,
             ego: Some(spec.start),
         };
-        let ep = Episode::new(scenario, spec.goal).map_err(|e| {
+        let judged = Judged::start(scenario, spec.goal, |route_m| {
+            Rules::of(&suite.benchmark, route_m)
+        })
+        .map_err(|e| {
             RunError::Setup(format!("{} {}→{}: {e}", town.name(), spec.start, spec.goal))
         })?;
-        let route_m = ep.route().length();
-        let rules = Rules::of(&suite.benchmark, route_m);
         Ok(Self {
             spec: spec.clone(),
-            ep,
-            judge: Judge::new(rules, goal_pos),
-            rules,
-            route_m,
+            judged,
         })
+    }
+
+    /// The episode.
+    pub fn ep(&self) -> &Episode {
+        &self.judged.ep
     }
 
     /// Steps one frame with `control` and judges it: the episode's end,
     /// once there is one.
     pub fn step(&mut self, control: Control) -> Option<End> {
-        self.ep.step(control);
-        self.judge_frame()
+        self.judged.step(control)
     }
 
     /// Judges the frame just stepped: the episode's end, once there is one.
     pub fn judge_frame(&mut self) -> Option<End> {
-        let world = self.ep.world();
-        self.judge
-            .frame(&world.scenario().town, world.measurements())
+        self.judged.judge_frame()
     }
 
     /// The record of the episode, ended by `end`.
     pub fn record(&self, end: End) -> EpisodeRecord {
-        let (initial, last) = self.judge.distances();
+        let judge = self.judged.judge();
+        let (initial, last) = judge.distances();
         EpisodeRecord {
             spec: self.spec.clone(),
             end,
             success: end == End::Success,
-            route_m: self.route_m,
-            timeout_s: self.rules.timeout_s,
-            time_s: self.ep.world().time(),
+            route_m: self.judged.route_m(),
+            timeout_s: self.judged.rules().timeout_s,
+            time_s: self.ep().world().time(),
             initial_distance_m: initial,
             final_distance_m: last,
-            driven_km: self.judge.driven_m() / 1000.0,
-            counts: self.judge.counts(),
-            intensity: self.judge.intensity(),
+            driven_km: judge.driven_m() / 1000.0,
+            counts: judge.counts(),
+            intensity: judge.intensity(),
         }
     }
 
@@ -130,17 +130,20 @@ impl Running {
         mut camera: Option<Camera>,
         mut tape: Option<&mut Tape>,
     ) -> Result<End, RunError> {
-        driver.reset(self.ep.info());
+        driver.reset(self.judged.ep.info());
         loop {
             let cam = match camera.as_mut() {
-                Some(c) => Some(c.renderer.render(c.scene, self.ep.world(), weather)?),
+                Some(c) => Some(
+                    c.renderer
+                        .render(c.scene, self.judged.ep.world(), weather)?,
+                ),
                 None => None,
             };
-            let command = self.ep.command();
-            let control = driver.act(&self.ep.observe(cam.as_ref()), command);
+            let command = self.judged.ep.command();
+            let control = driver.act(&self.judged.ep.observe(cam.as_ref()), command);
             let end = self.step(control);
             if let Some(t) = tape.as_mut() {
-                t.frame(&self.ep, cam.as_ref());
+                t.frame(&self.judged.ep, cam.as_ref());
             }
             if let Some(end) = end {
                 return Ok(end);

@@ -151,14 +151,14 @@ impl Worker {
             return Ok(());
         };
         let t0 = Instant::now();
-        run.ep.step(control);
+        run.judged.ep.step(control);
         let t1 = Instant::now();
         let end = run.judge_frame();
         t.world += t1 - t0;
         t.judge += t1.elapsed();
         t.frames += 1;
         if let Some(tape) = slot.tape.as_mut() {
-            tape.frame(&run.ep, slot.cam.as_ref());
+            tape.frame(run.ep(), slot.cam.as_ref());
         }
         let Some(end) = end else { return Ok(()) };
         let rec = run.record(end);
@@ -166,7 +166,7 @@ impl Worker {
             && let Some(tape) = slot.tape.take()
         {
             let t0 = Instant::now();
-            tape.write(&rec, &run.ep, sh.video_dir)?;
+            tape.write(&rec, run.ep(), sh.video_dir)?;
             t.setup += t0.elapsed();
         }
         slot.run = None;
@@ -207,17 +207,17 @@ impl Worker {
         slot.cam = match self.renderer.as_mut() {
             Some(r) => {
                 let weather = &sh.assets.weathers[&run.spec.key.weather];
-                Some(r.render(&self.scenes[&run.spec.town], run.ep.world(), weather)?)
+                Some(r.render(&self.scenes[&run.spec.town], run.ep().world(), weather)?)
             }
             None => None,
         };
         let t1 = Instant::now();
-        let obs = run.ep.observe(None);
+        let obs = run.ep().observe(None);
         slot.seen = Some(Seen {
             speed: obs.speed,
             intentions: obs.intentions,
             waypoints: obs.waypoints,
-            command: run.ep.command(),
+            command: run.ep().command(),
         });
         t.camera += t1 - t0;
         t.observe += t1.elapsed();
@@ -419,7 +419,7 @@ fn frames(pool: &[Worker], batch: usize) -> Vec<Option<(Observation<'_>, Command
                     camera: s.cam.as_ref(),
                     intentions: seen.intentions,
                     waypoints: seen.waypoints,
-                    world: run.ep.world(),
+                    world: run.ep().world(),
                 },
                 seen.command,
             ));

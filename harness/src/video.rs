@@ -96,12 +96,12 @@ fn ego_window(
     m: &sim::world::Measurements,
     lines: &[String],
 ) -> Pixmap {
-    let mut c = near.clone();
-    c.draw_world(town, m);
     let (pos, yaw) = m
         .ego
         .as_ref()
         .map_or((glam::DVec2::ZERO, 0.0), |e| (e.pos, e.yaw));
+    let mut c = near.around(pos, sim::map::ego::reach(EGO_M));
+    c.draw_world(town, m);
     let mut pm = c.ego_view(pos, yaw, EGO_PX, EGO_M);
     sim::map::ego::caption(&mut pm, lines);
     pm
@@ -217,5 +217,5 @@ pub fn record(
     let mut tape = Tape::default();
     let camera = Camera { renderer, scene };
     let end = run.drive(weather, driver, Some(camera), Some(&mut tape))?;
-    tape.write(&run.record(end), &run.ep, dir)
+    tape.write(&run.record(end), run.ep(), dir)
 }

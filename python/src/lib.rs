@@ -29,9 +29,9 @@ use pyo3::types::{PyBytes, PyDict};
 use sim::Town;
 use sim::dataset::EpisodeReader;
 use sim::driver::Driver;
-use sim::episode::Episode;
 use sim::expert::Expert;
-use sim::judge::{End, Judge, Rules};
+use sim::judge::{End, Rules};
+use sim::judged::Judged;
 use sim::render::{CameraImage, Renderer, TownScene};
 use sim::suite::Suite;
 use sim::weather::Weather;
@@ -42,17 +42,15 @@ fn bad(msg: impl std::fmt::Display) -> PyErr {
     PyValueError::new_err(msg.to_string())
 }
 
-/// One episode under way: its world, route, judge and the expert beside it.
+/// One episode under way: its world, route and judge (the benchmarks'
+/// [`Judged`]), and the expert beside it.
 struct Live {
-    ep: Episode,
-    judge: Judge,
+    run: Judged,
     town: Arc<Town>,
     /// The name or path the town was asked by: the key of both the town
     /// and the prepared-scene caches (two files may share a town name).
     key: String,
     weather: u8,
-    route_m: f64,
-    timeout_s: f64,
     end: Option<End>,
     expert: Expert,
     camera: Option<CameraImage>,
@@ -88,11 +86,7 @@ impl Simulator {
             brake,
         }
         .clamped();
-        live.ep.step(control);
-        let world = live.ep.world();
-        live.end = live
-            .judge
-            .frame(&world.scenario().town, world.measurements());
+        live.end = live.run.step(control);
         let end = live.end.map(end_name);
         self.render().map_err(|e| e.to_string())?;
         Ok(end)
@@ -154,7 +148,7 @@ impl Simulator {
         let renderer = self.renderer.as_mut().expect("made with the scene");
         let weather = &self.weathers[&live.weather];
         let cam = renderer
-            .render(&self.scenes[&name], live.ep.world(), weather)
+            .render(&self.scenes[&name], live.run.ep.world(), weather)
             .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
         live.camera = Some(cam);
         Ok(())
@@ -221,33 +215,30 @@ impl Simulator {
             seed,
             ego: Some(start),
         };
-        let ep =
-            Episode::new(scenario, goal).map_err(|e| bad(format!("{town} {start}→{goal}: {e}")))?;
-        let route_m = ep.route().length();
-        let mut rules = Rules::of(&self.nocrash()?.benchmark, route_m);
-        rules.timeout_s = timeout_s.unwrap_or(rules.timeout_s);
-        rules.success_m = success_m.unwrap_or(rules.success_m);
-        rules.collisions_end = collisions_end.unwrap_or(rules.collisions_end);
-        for (what, v) in [
-            ("timeout_s", rules.timeout_s),
-            ("success_m", rules.success_m),
-        ] {
-            if !(v.is_finite() && v > 0.0) {
+        for (what, v) in [("timeout_s", timeout_s), ("success_m", success_m)] {
+            if let Some(v) = v
+                && !(v.is_finite() && v > 0.0)
+            {
                 return Err(bad(format!("{what} {v}: must be positive")));
             }
         }
-        let timeout_s = rules.timeout_s;
+        let benchmark = &self.nocrash()?.benchmark;
+        let run = Judged::start(scenario, goal, |route_m| {
+            let rules = Rules::of(benchmark, route_m);
+            Rules {
+                timeout_s: timeout_s.unwrap_or(rules.timeout_s),
+                success_m: success_m.unwrap_or(rules.success_m),
+                collisions_end: collisions_end.unwrap_or(rules.collisions_end),
+            }
+        })
+        .map_err(|e| bad(format!("{town} {start}→{goal}: {e}")))?;
         let mut expert = Expert::default();
-        expert.reset(ep.info());
-        let judge = Judge::new(rules, spawns[goal].pos);
+        expert.reset(run.ep.info());
         self.live = Some(Live {
-            ep,
-            judge,
+            run,
             town: t,
             key: town.to_string(),
             weather,
-            route_m,
-            timeout_s,
             end: None,
             expert,
             camera: None,
@@ -272,7 +263,7 @@ impl Simulator {
     /// `counts` (JSON) and the ego's `x`, `y`, `yaw` (privileged).
     fn observe<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let live = self.live()?;
-        let obs = live.ep.observe(live.camera.as_ref());
+        let obs = live.run.ep.observe(live.camera.as_ref());
         let d = PyDict::new(py);
         match &live.camera {
             Some(c) => {
@@ -285,18 +276,19 @@ impl Simulator {
             }
         }
         d.set_item("speed", obs.speed)?;
-        d.set_item("command", live.ep.command().code())?;
+        d.set_item("command", live.run.ep.command().code())?;
         let i = obs.intentions;
         d.set_item("intentions", (i.traffic_light, i.vehicle, i.pedestrian))?;
-        d.set_item("time_s", live.ep.world().time())?;
-        d.set_item("progress_m", live.ep.progress())?;
-        d.set_item("route_m", live.route_m)?;
-        d.set_item("timeout_s", live.timeout_s)?;
-        let counts = serde_json::to_string(&live.judge.counts())
+        d.set_item("time_s", live.run.ep.world().time())?;
+        d.set_item("progress_m", live.run.ep.progress())?;
+        d.set_item("route_m", live.run.route_m())?;
+        d.set_item("timeout_s", live.run.rules().timeout_s)?;
+        let counts = serde_json::to_string(&live.run.judge().counts())
             .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
         d.set_item("counts", counts)?;
-        d.set_item("driven_m", live.judge.driven_m())?;
+        d.set_item("driven_m", live.run.judge().driven_m())?;
         let (x, y, yaw) = live
+            .run
             .ep
             .world()
             .measurements()
@@ -315,8 +307,8 @@ impl Simulator {
             .live
             .as_mut()
             .ok_or_else(|| PyRuntimeError::new_err("no episode: call reset() first"))?;
-        let obs = live.ep.observe(live.camera.as_ref());
-        let command = live.ep.command();
+        let obs = live.run.ep.observe(live.camera.as_ref());
+        let command = live.run.ep.command();
         let c = live.expert.act(&obs, command);
         Ok((c.steer, c.throttle, c.brake))
     }

@@ -44,6 +44,7 @@ pub mod expert;
 pub mod fsutil;
 pub mod geom;
 pub mod judge;
+pub mod judged;
 pub mod lock;
 pub mod map;
 pub mod render;

@@ -151,3 +151,52 @@ fn bench_step_prints_a_rate_and_bad_counts_fail() {
     assert!(!ok);
     assert!(err.contains("vehicles do not fit"), "{err}");
 }
+
+#[test]
+fn expert_shards_merge_into_the_unsharded_report() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().to_str().unwrap();
+    let base = [
+        "expert",
+        "--town",
+        "Town02",
+        "--vehicles",
+        "5",
+        "--pedestrians",
+        "5",
+        "--routes",
+        "5",
+        "--seed",
+        "3",
+    ];
+    let (ok, whole, err) = sim(&[&base[..], &["--out", out]].concat());
+    assert!(ok, "{err}");
+    assert!(whole.contains("/5 routes clean to the goal"), "{whole}");
+    let mut files = Vec::new();
+    for i in 0..3 {
+        let shard = format!("{i}/3");
+        let (ok, part, err) = sim(&[&base[..], &["--shard", &shard, "--out", out]].concat());
+        assert!(ok, "{err}");
+        let n = if i < 2 { 2 } else { 1 };
+        assert!(part.contains(&format!("/{n} routes clean")), "{part}");
+        files.push(dir.path().join(format!("expert.shard-{i}-of-3.ron")));
+    }
+    let names: Vec<&str> = files.iter().map(|p| p.to_str().unwrap()).collect();
+    let (ok, merged, err) = sim(&[&["expert", "--merge"][..], &names].concat());
+    assert!(ok, "{err}");
+    assert_eq!(merged, whole);
+    let unsharded = std::fs::read_to_string(dir.path().join("expert.ron")).unwrap();
+    let records = sim::expert::runs::ExpertRun::read(&dir.path().join("expert.ron")).unwrap();
+    assert_eq!(records.outcomes.len(), 5, "{unsharded}");
+    // Two shards of three: the report says what is missing.
+    let (ok, part, err) = sim(&["expert", "--merge", names[0], names[2]]);
+    assert!(ok, "{err}");
+    assert!(
+        part.starts_with("shards 0/3, 2/3: 3 of the run's 5 routes"),
+        "{part}"
+    );
+    // A shard twice is refused, naming it.
+    let (ok, _, err) = sim(&["expert", "--merge", names[1], names[1]]);
+    assert!(!ok);
+    assert!(err.contains("shard 1 of 3 is given twice"), "{err}");
+}

@@ -76,19 +76,21 @@ pub fn random_route(town: &Town, rng: &mut impl rand::Rng) -> (usize, usize) {
     }
 }
 
-/// Drives `routes` random routes in `town` with the given traffic, in
-/// parallel on rayon's pool; route `k` uses scenario seed `seed + k`.
+/// Drives the random routes numbered `routes` in `town` with the given
+/// traffic, in parallel on rayon's pool; route `k` uses scenario seed
+/// `seed + k`, so a route's outcome does not depend on which others are
+/// driven (a shard's routes are the unsharded run's).
 pub fn evaluate(
     town: &Arc<Town>,
     vehicles: usize,
     pedestrians: usize,
-    routes: usize,
+    routes: &[usize],
     seed: u64,
     on_done: &(dyn Fn(&RouteOutcome) + Sync),
 ) -> Result<Vec<RouteOutcome>, EpisodeError> {
-    (0..routes)
-        .into_par_iter()
-        .map(|k| {
+    routes
+        .par_iter()
+        .map(|&k| {
             let s = seed.wrapping_add(k as u64);
             let (start, goal) = random_route(town, &mut stream(s, Purpose::Episode));
             let scenario = Scenario {

@@ -9,6 +9,7 @@
 mod controller;
 pub mod eval;
 mod noise;
+pub mod runs;
 
 pub use controller::{Expert, TARGET_SPEED_KMH, THROTTLE_MAX};
 pub use noise::{EpisodeNoise, NoiseKind, Noiser};

@@ -54,6 +54,7 @@ fn frame(town: &Town, opts: &MapOptions) -> (Pixmap, View) {
         lo,
         hi,
         k: opts.scale,
+        off: (0.0, 0.0),
     };
     let (w, h) = (
         ((hi.x - lo.x) * opts.scale).ceil() as u32,

@@ -15,7 +15,56 @@ const EGO_DOWN: f64 = 0.7;
 /// Grey for what lies outside the town's map.
 const OUTSIDE: [u8; 4] = [200, 200, 200, 255];
 
+/// How far from the car an [`Canvas::ego_view`] `metres` across reaches:
+/// its far corners, plus a metre. A canvas cut [`Canvas::around`] the car
+/// this far holds every pixel the window shows.
+pub fn reach(metres: f64) -> f64 {
+    metres * (EGO_DOWN * EGO_DOWN + 0.25).sqrt() + 1.0
+}
+
 impl Canvas {
+    /// The part of the map within `radius` metres of `centre` — a square
+    /// cut along whole pixels and clipped to the map — as a canvas of its
+    /// own. An episode video draws each frame's world on this cut-out
+    /// rather than on a copy of the whole town at 4 px/m (≈ 10 MB a
+    /// frame); an [`Canvas::ego_view`] of it shows the whole map's pixels
+    /// wherever the window lies within `radius`.
+    pub fn around(&self, centre: DVec2, radius: f64) -> Canvas {
+        let (cx, cy) = self.view.px64(centre);
+        let r = radius.max(0.0) * self.view.k;
+        let (w, h) = (f64::from(self.pm.width()), f64::from(self.pm.height()));
+        let x0 = (cx - r).floor().clamp(0.0, w);
+        let y0 = (cy - r).floor().clamp(0.0, h);
+        let x1 = (cx + r).ceil().clamp(x0, w);
+        let y1 = (cy + r).ceil().clamp(y0, h);
+        let (cw, ch) = ((x1 - x0) as usize, (y1 - y0) as usize);
+        let mut pm = Pixmap::new(cw.max(1) as u32, ch.max(1) as u32).expect("a non-empty cut");
+        if cw == 0 || ch == 0 {
+            // Nothing of the map is near: what the one pixel stands for
+            // lies outside it.
+            let [r, g, b, a] = OUTSIDE;
+            pm.fill(Color::from_rgba8(r, g, b, a));
+        }
+        let (src, stride) = (self.pm.data(), 4 * self.pm.width() as usize);
+        let (x0u, y0u) = (x0 as usize, y0 as usize);
+        for (row, dst) in pm
+            .data_mut()
+            .chunks_exact_mut(4 * cw.max(1))
+            .take(ch)
+            .enumerate()
+        {
+            let from = (y0u + row) * stride + 4 * x0u;
+            dst[..4 * cw].copy_from_slice(&src[from..from + 4 * cw]);
+        }
+        let mut view = self.view.clone();
+        view.off = (view.off.0 + x0, view.off.1 + y0);
+        Canvas {
+            pm,
+            view,
+            caption_y: self.caption_y,
+        }
+    }
+
     /// The map around `pos`, turned so that heading `yaw` (rad, counter-
     /// clockwise from east) points up: `size` × `size` pixels covering
     /// `metres` across, the car at the centre horizontally and
@@ -27,14 +76,14 @@ impl Canvas {
         let m_per_px = metres / size.max(1) as f64;
         let ahead = DVec2::new(yaw.cos(), yaw.sin());
         let left = DVec2::new(-ahead.y, ahead.x);
-        let (w, h) = (self.pm.width() as f32, self.pm.height() as f32);
+        let (w, h) = (f64::from(self.pm.width()), f64::from(self.pm.height()));
         let src = self.pm.data();
         let data = out.data_mut();
         for v in 0..size {
             for u in 0..size {
                 let f = (EGO_DOWN * size as f64 - v as f64 - 0.5) * m_per_px;
                 let l = (size as f64 / 2.0 - u as f64 - 0.5) * m_per_px;
-                let (x, y) = self.view.px(pos + f * ahead + l * left);
+                let (x, y) = self.view.px64(pos + f * ahead + l * left);
                 let px = if x >= 0.0 && y >= 0.0 && x < w && y < h {
                     let i = 4 * (y as usize * w as usize + x as usize);
                     [src[i], src[i + 1], src[i + 2], 255]
@@ -82,7 +131,7 @@ mod tests {
 
     /// The canvas pixel under world point `p`.
     fn at(c: &Canvas, p: DVec2) -> [u8; 3] {
-        let (x, y) = c.view.px(p);
+        let (x, y) = c.view.px64(p);
         let i = 4 * (y as usize * c.pm.width() as usize + x as usize);
         let d = c.pm.data();
         [d[i], d[i + 1], d[i + 2]]
@@ -126,5 +175,78 @@ mod tests {
         let far = DVec2::new(c.view.lo.x - 500.0, c.view.lo.y - 500.0);
         let pm = c.ego_view(far, 0.0, 20, 10.0);
         assert!((0..20).all(|u| view_px(&pm, u, 5) == [200, 200, 200]));
+    }
+
+    fn town() -> crate::Town {
+        crate::Town::load(crate::assets::town_path("Town01")).unwrap()
+    }
+
+    #[test]
+    fn a_cut_out_shows_the_whole_maps_pixels_in_the_window() {
+        let c = canvas();
+        let mid = DVec2::new(
+            (c.view.lo.x + c.view.hi.x) / 2.0,
+            (c.view.lo.y + c.view.hi.y) / 2.0,
+        );
+        // Near the middle, and at the town's corner where the cut is
+        // clipped to the map.
+        for (pos, yaw) in [
+            (mid, 0.3),
+            (mid + DVec2::new(7.3, -2.1), 2.5),
+            (c.view.lo, 4.0),
+        ] {
+            let cut = c.around(pos, reach(50.0));
+            assert!(cut.pm.width() < c.pm.width() && cut.pm.height() < c.pm.height());
+            let (a, b) = (
+                c.ego_view(pos, yaw, 100, 50.0),
+                cut.ego_view(pos, yaw, 100, 50.0),
+            );
+            assert!(a.data() == b.data(), "at {pos} yaw {yaw}");
+        }
+        // Far outside the town: all grey, as the whole map's window is.
+        let far = c.view.lo - DVec2::splat(500.0);
+        let cut = c.around(far, reach(10.0));
+        assert!(c.ego_view(far, 0.0, 20, 10.0).data() == cut.ego_view(far, 0.0, 20, 10.0).data());
+    }
+
+    #[test]
+    fn the_world_drawn_on_a_cut_out_is_the_world_drawn_on_the_whole_map() {
+        let town = std::sync::Arc::new(town());
+        let c = canvas();
+        let scenario = crate::world::Scenario {
+            town: town.clone(),
+            weather: 1,
+            vehicles: 20,
+            pedestrians: 20,
+            seed: 5,
+            ego: Some(3),
+        };
+        let world = crate::world::World::new(scenario).unwrap();
+        let m = world.measurements();
+        let e = m.ego.unwrap();
+        let mut whole = c.clone();
+        whole.draw_world(&town, m);
+        let mut cut = c.around(e.pos, reach(50.0));
+        cut.draw_world(&town, m);
+        let (a, b) = (
+            whole.ego_view(e.pos, e.yaw, 100, 50.0),
+            cut.ego_view(e.pos, e.yaw, 100, 50.0),
+        );
+        // The ego's magenta is where it is on the whole map; antialiased
+        // edges may differ by rounding (the paths' coordinates are f32).
+        let magenta = |pm: &Pixmap| {
+            (0..100 * 100)
+                .filter(|i| pm.data()[4 * i..4 * i + 3] == [255, 0, 200])
+                .collect::<Vec<_>>()
+        };
+        assert!(!magenta(&a).is_empty());
+        assert_eq!(magenta(&a), magenta(&b));
+        let same = a
+            .data()
+            .chunks(4)
+            .zip(b.data().chunks(4))
+            .filter(|(p, q)| p == q)
+            .count();
+        assert!(same >= 100 * 100 * 99 / 100, "{same} of 10000 pixels equal");
     }
 }

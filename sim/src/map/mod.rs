@@ -60,18 +60,29 @@ fn paint(c: Color) -> Paint<'static> {
     p
 }
 
+/// World metres to a canvas's pixels: the town's box `lo`..`hi` at `k`
+/// px/m, less the whole-pixel offset `off` of a canvas cut out of a
+/// larger one ([`Canvas::around`]; zero for a whole map).
 #[derive(Clone)]
 struct View {
     lo: DVec2,
     hi: DVec2,
     k: f64,
+    off: (f64, f64),
 }
 
 impl View {
     fn px(&self, p: DVec2) -> (f32, f32) {
+        let (x, y) = self.px64(p);
+        (x as f32, y as f32)
+    }
+
+    /// [`View::px`] unrounded: a cut-out's pixel is then exactly its
+    /// parent's less the offset (both are whole numbers below 2⁵²).
+    fn px64(&self, p: DVec2) -> (f64, f64) {
         (
-            ((p.x - self.lo.x) * self.k) as f32,
-            ((self.hi.y - p.y) * self.k) as f32,
+            (p.x - self.lo.x) * self.k - self.off.0,
+            (self.hi.y - p.y) * self.k - self.off.1,
         )
     }
 }

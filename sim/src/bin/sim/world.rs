@@ -9,6 +9,7 @@ use std::sync::Arc;
 
 use anyhow::{Context, Result};
 use meter::Meter;
+use sim::expert::runs::ExpertRun;
 use sim::fsutil;
 use sim::map::{Canvas, MapOptions};
 use sim::town::Town;
@@ -68,6 +69,19 @@ pub struct ExpertArgs {
     /// Seed of the first route (route k uses seed + k).
     #[arg(long, default_value_t = 1)]
     seed: u64,
+    /// Drive only shard I of N of the routes (routes I, I+N, …; `env`:
+    /// from Slurm's or Kubernetes' environment); merge the shards' records
+    /// with `--merge`.
+    #[arg(long, value_parser = sim::shard::Shard::parse)]
+    shard: Option<sim::shard::Shard>,
+    /// Also write the route outcomes to DIR/expert.ron (a shard's to
+    /// DIR/expert.shard-I-of-N.ron).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Print the report of these records files (the shards of one run)
+    /// instead of driving.
+    #[arg(long, num_args = 1.., conflicts_with_all = ["shard", "out"])]
+    merge: Vec<PathBuf>,
 }
 
 /// `sim run`: steps the world with an idle (braking) ego or none, watches
@@ -263,54 +277,50 @@ pub fn run_bench_step(args: BenchStepArgs) -> Result<()> {
     emit(&text)
 }
 
-/// `sim expert`.
+/// `sim expert`: drives the routes (of its shard), prints the report and
+/// writes the records when asked; or merges records and prints theirs.
 pub fn run_expert(args: ExpertArgs) -> Result<()> {
     let ExpertArgs {
         traffic,
         routes,
         seed,
+        shard,
+        out,
+        merge,
     } = args;
+    if !merge.is_empty() {
+        let parts = merge
+            .iter()
+            .map(|p| ExpertRun::read(p))
+            .collect::<Result<Vec<_>, _>>()?;
+        return emit(&ExpertRun::merge(parts)?.report());
+    }
     let town = Arc::new(load_town(&traffic.town)?);
-    let bar = Meter::new("expert", routes as u64, "routes");
-    let out = sim::expert::eval::evaluate(
+    let indices = ExpertRun::indices(routes, shard);
+    let bar = Meter::new("expert", indices.len() as u64, "routes");
+    let outcomes = sim::expert::eval::evaluate(
         &town,
         traffic.vehicles,
         traffic.pedestrians,
-        routes,
+        &indices,
         seed,
         &|_| bar.inc(1),
     )?;
     bar.finish();
-    let ok = out.iter().filter(|o| o.success()).count();
-    let km: f64 = out.iter().map(|o| o.length).sum::<f64>() / 1000.0;
-    let hours: f64 = out.iter().map(|o| o.seconds).sum::<f64>() / 3600.0;
-    let mut text = String::new();
-    writeln!(
-        text,
-        "{} with {} vehicles and {} pedestrians: {ok}/{} routes clean to the goal ({:.1} %), {km:.1} km in {:.2} simulated hours",
-        town.name(),
-        traffic.vehicles,
-        traffic.pedestrians,
-        out.len(),
-        100.0 * ok as f64 / out.len().max(1) as f64,
-        hours
-    )?;
-    let mut modes: std::collections::BTreeMap<&str, Vec<usize>> = Default::default();
-    for o in &out {
-        if let Some(f) = o.failure() {
-            modes.entry(f).or_default().push(o.index);
-        }
+    let run = ExpertRun {
+        town: town.name().to_string(),
+        vehicles: traffic.vehicles,
+        pedestrians: traffic.pedestrians,
+        routes,
+        seed,
+        shards: shard.map(|s| (s.index, s.count)).into_iter().collect(),
+        outcomes,
+    };
+    if let Some(dir) = out {
+        std::fs::create_dir_all(&dir).with_context(|| dir.display().to_string())?;
+        let path = dir.join(ExpertRun::file_name(shard));
+        fsutil::write_atomic(&path, run.to_ron().as_bytes())
+            .with_context(|| path.display().to_string())?;
     }
-    for (mode, idx) in modes {
-        writeln!(
-            text,
-            "  {mode}: {} (routes {})",
-            idx.len(),
-            idx.iter()
-                .map(|i| i.to_string())
-                .collect::<Vec<_>>()
-                .join(", ")
-        )?;
-    }
-    emit(&text)
+    emit(&run.report())
 }
