@@ -73,6 +73,11 @@ struct RunArgs {
     /// Repetitions, each with its own traffic seeds (the paper: 3).
     #[arg(long, default_value_t = 3)]
     reps: u32,
+    /// Run only the repetitions from this one on (0-based): `--reps 3
+    /// --first-rep 2` runs the third alone, to add it to the first two run
+    /// elsewhere or earlier; the tables cover the repetitions run.
+    #[arg(long, default_value_t = 0)]
+    first_rep: u32,
     /// Only these conditions (comma-separated names, e.g. "Training,New town").
     #[arg(long, value_delimiter = ',')]
     conditions: Vec<String>,
@@ -238,7 +243,19 @@ fn plan_episodes(suite: &Suite, a: &RunArgs) -> Result<(BTreeSet<EpisodeKey>, Ve
         routes: a.routes.clone(),
     };
     // Every episode of the plan, for the tables; this run's part of it.
-    let part = runner::plan_part(suite, &filter, a.reps, a.seed, a.shard);
+    if a.first_rep >= a.reps {
+        bail!(
+            "--first-rep {} is not one of the {} repetitions (0..{})",
+            a.first_rep,
+            a.reps,
+            a.reps
+        );
+    }
+    let mut part = runner::plan_part(suite, &filter, a.reps, a.seed, a.shard);
+    // A repetition's seeds depend on its number only, so the later ones
+    // alone are exactly those of a run of all of them.
+    part.wanted.retain(|k| k.rep >= a.first_rep);
+    part.specs.retain(|s| s.key.rep >= a.first_rep);
     if part.wanted.is_empty() {
         bail!("no episode matches --conditions/--traffic/--routes");
     }

@@ -1,11 +1,17 @@
 //! Sharded runs: three shards of a NoCrash subset together give exactly the
 //! records and the tables of one unsharded run, a shard does not repeat
-//! what another recorded, and a shard that does not exist is refused.
+//! what another recorded, and a shard that does not exist is refused; and
+//! repetitions run apart (`--first-rep`) are those of one run.
 
 use std::path::Path;
 use std::process::Command;
 
 fn bench(results: &Path, extra: &[&str]) -> std::process::Output {
+    bench_reps(results, "1", extra)
+}
+
+/// `bench nocrash` of the expert on the subset, `reps` repetitions.
+fn bench_reps(results: &Path, reps: &str, extra: &[&str]) -> std::process::Output {
     let mut args = vec![
         "nocrash",
         "--driver",
@@ -17,7 +23,7 @@ fn bench(results: &Path, extra: &[&str]) -> std::process::Output {
         "--routes",
         "0..2",
         "--reps",
-        "1",
+        reps,
         "--workers",
         "2",
         "--videos",
@@ -93,4 +99,37 @@ fn a_shard_that_does_not_exist_is_refused() {
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("shard 3 of 3 does not exist"), "{err}");
+}
+
+#[test]
+fn later_repetitions_run_alone_are_those_of_one_run() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (whole, parts) = (tmp.path().join("whole"), tmp.path().join("parts"));
+    let run = |dir: &Path, extra: &[&str]| bench_reps(dir, "2", extra);
+    let reps = |dir: &Path, extra: &[&str]| {
+        let out = run(dir, extra);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    };
+    reps(&whole, &[]);
+    reps(&parts, &["--first-rep", "1"]);
+    let later = sorted_lines(&bench::shard::result_files(&parts.join("nocrash/expert")));
+    assert!(
+        !later.is_empty() && later.iter().all(|l| l.contains("\"rep\":1")),
+        "{later:?}"
+    );
+    reps(&parts, &[]);
+    let a = sorted_lines(&bench::shard::result_files(&whole.join("nocrash/expert")));
+    let b = sorted_lines(&bench::shard::result_files(&parts.join("nocrash/expert")));
+    assert_eq!(a, b);
+    let out = run(&parts, &["--first-rep", "2"]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("--first-rep 2 is not one of the 2 repetitions"),
+        "{err}"
+    );
 }

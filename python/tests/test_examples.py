@@ -20,12 +20,14 @@ def test_ddp_example_trains_with_two_processes(collection, tmp_path):
     data, _ = collection
     out = tmp_path / "ddp"
     env = dict(os.environ, OMP_NUM_THREADS="1")
-    subprocess.run(
+    run = subprocess.run(
         [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node", "2",
          str(EXAMPLES / "ddp_train.py"), "--data", str(data), "--steps", "3", "--batch", "4",
          "--out", str(out)],
-        check=True, env=env, capture_output=True, timeout=300,
+        env=env, capture_output=True, text=True, timeout=300,
     )
+    # What torchrun and its workers said, should they fail.
+    assert run.returncode == 0, run.stderr[-4000:]
     log = [json.loads(line) for line in (out / "ddp.jsonl").read_text().splitlines()]
     assert [r["step"] for r in log] == [1, 2, 3]
     # Two processes of 4 frames each per step.
