@@ -9,11 +9,10 @@ use std::sync::Arc;
 use sim::Town;
 use sim::driver::Driver;
 use sim::episode::Episode;
+use sim::judged::Judged;
 use sim::render::{Renderer, TownScene};
 use sim::weather::Weather;
 use sim::world::{Control, Scenario};
-
-use sim::judged::Judged;
 
 use crate::judge::{End, Rules};
 use crate::record::{EpisodeRecord, EpisodeSpec};
