@@ -241,8 +241,8 @@ fn plan_episodes(suite: &Suite, a: &RunArgs) -> Result<(BTreeSet<EpisodeKey>, Ve
         conditions: a.conditions.clone(),
         tasks: a.traffic.clone(),
         routes: a.routes.clone(),
+        first_rep: a.first_rep,
     };
-    // Every episode of the plan, for the tables; this run's part of it.
     if a.first_rep >= a.reps {
         bail!(
             "--first-rep {} is not one of the {} repetitions (0..{})",
@@ -251,11 +251,8 @@ fn plan_episodes(suite: &Suite, a: &RunArgs) -> Result<(BTreeSet<EpisodeKey>, Ve
             a.reps
         );
     }
-    let mut part = runner::plan_part(suite, &filter, a.reps, a.seed, a.shard);
-    // A repetition's seeds depend on its number only, so the later ones
-    // alone are exactly those of a run of all of them.
-    part.wanted.retain(|k| k.rep >= a.first_rep);
-    part.specs.retain(|s| s.key.rep >= a.first_rep);
+    // Every episode of the plan, for the tables; this run's part of it.
+    let part = runner::plan_part(suite, &filter, a.reps, a.seed, a.shard);
     if part.wanted.is_empty() {
         bail!("no episode matches --conditions/--traffic/--routes");
     }

@@ -26,6 +26,10 @@ pub struct Filter {
     pub tasks: Vec<String>,
     /// Pose indices (all when `None`).
     pub routes: Option<std::ops::Range<usize>>,
+    /// The first repetition planned (0: all of them). A repetition's seeds
+    /// depend on its number only, so the later ones alone are exactly
+    /// those of a run of all of them.
+    pub first_rep: u32,
 }
 
 fn wanted(list: &[String], name: &str) -> bool {
@@ -45,11 +49,12 @@ pub fn episode_seed(base: u64, key: &EpisodeKey) -> u64 {
     base.wrapping_mul(0x9e37_79b9_7f4a_7c15) ^ (lo | (key.rep as u64) << 32)
 }
 
-/// Every episode of `suite` that `filter` keeps, `reps` times.
+/// Every episode of `suite` that `filter` keeps, in repetitions
+/// `filter.first_rep..reps`.
 pub fn plan(suite: &Suite, filter: &Filter, reps: u32, seed: u64) -> Vec<EpisodeSpec> {
     let mut out = Vec::new();
     let b = &suite.benchmark;
-    for rep in 0..reps {
+    for rep in filter.first_rep..reps {
         for c in b
             .conditions
             .iter()
