@@ -47,29 +47,41 @@ pub fn compute(
         seg: arch == Arch::Squeeze,
         rgb: arch.sees_rgb(),
     };
-    let (mut ps, mut ms, mut is, mut cs) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    // The outputs are allocated whole up front and each batch is copied
+    // into its rows: keeping thousands of small per-batch tensors alive
+    // between the large, freed activations fragmented the heap so that
+    // resident memory grew to 8.5 GB for 1.1 GB of embeddings over the
+    // 10-hour set (README, "Memory over long runs").
+    let n = ds.len() as i64;
+    let opts = (tch::Kind::Float, Device::Cpu);
+    let e = Embeddings {
+        p: Tensor::zeros([n, crate::model::head::PERCEPTION], opts),
+        m: Tensor::zeros([n, crate::model::head::EMBED], opts),
+        i: Tensor::zeros([n, crate::model::head::EMBED], opts),
+        c: Some(Tensor::zeros([n, crate::model::head::BRANCHES, 3], opts)),
+    };
     let all: Vec<usize> = (0..ds.len()).collect();
+    let mut at = 0i64;
     for chunk in all.chunks(batch.max(1)) {
         let b = read_batch(ds, &mut readers, chunk, needs)?;
         let (input, _) = b.to_device(device);
         let out = tch::no_grad(|| model.net.forward_t(&input, false));
-        ps.push(out.p.to_device(Device::Cpu));
-        ms.push(out.m.to_device(Device::Cpu));
-        is.push(out.i.to_device(Device::Cpu));
-        cs.push(
-            out.branches
-                .to_kind(tch::Kind::Float)
-                .to_device(Device::Cpu),
-        );
+        let rows = chunk.len() as i64;
+        let put = |dst: &Tensor, src: &Tensor| {
+            dst.narrow(0, at, rows)
+                .copy_(&src.to_kind(tch::Kind::Float));
+        };
+        put(&e.p, &out.p);
+        put(&e.m, &out.m);
+        put(&e.i, &out.i);
+        if let Some(c) = &e.c {
+            put(c, &out.branches);
+        }
+        at += rows;
         bar.inc(chunk.len() as u64);
     }
     bar.finish();
-    Ok(Embeddings {
-        p: Tensor::cat(&ps, 0),
-        m: Tensor::cat(&ms, 0),
-        i: Tensor::cat(&is, 0),
-        c: Some(Tensor::cat(&cs, 0)),
-    })
+    Ok(e)
 }
 
 /// The cache file of `ds` in the squeeze run `squeeze`, for the weights

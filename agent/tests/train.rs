@@ -79,6 +79,54 @@ fn checkpoint_round_trip_keeps_outputs_and_refuses_other_networks() {
     assert!(e.to_string().contains("no such checkpoint"), "{e}");
 }
 
+/// Regression (embeddings that fragmented the heap): the embeddings are now
+/// written into rows allocated up front, batch by batch, instead of kept
+/// as per-batch tensors and joined at the end (which grew resident memory
+/// to 8.5 GB over the 10-hour set). Every row, the last partial batch's
+/// too, must still be its frame's forward pass.
+#[test]
+fn embeddings_fill_their_rows_batch_by_batch_up_to_a_partial_last_batch() {
+    one_thread();
+    let tmp = tempfile::tempdir().unwrap();
+    let ds = synthetic(&tmp.path().join("data"));
+    let sq = tmp.path().join("squeeze");
+    train::train(
+        &tiny_config(NetKind::Squeeze, 4, 1),
+        &ds,
+        None,
+        None,
+        &sq,
+        &opts(None),
+    )
+    .unwrap();
+    let (_, model, _) = RunDir(sq).load_model(Device::Cpu, Pick::Stale).unwrap();
+    // 80 frames in batches of 3: the last holds 2.
+    assert_eq!(ds.len() % 3, 2);
+    let e = embed::compute(&model, &ds, 3, Device::Cpu, false).unwrap();
+    let mut readers = ds.readers().unwrap();
+    let needs = agent::data::Needs {
+        seg: true,
+        rgb: false,
+    };
+    let all: Vec<usize> = (0..ds.len()).collect();
+    let b = agent::data::loader::read_batch(&ds, &mut readers, &all, needs).unwrap();
+    let out = tch::no_grad(|| model.net.forward_t(&b.to_device(Device::Cpu).0, false));
+    let close = |a: &tch::Tensor, b: &tch::Tensor| a.allclose(b, 1e-5, 1e-5, false);
+    assert!(close(&out.p, &e.p) && close(&out.m, &e.m) && close(&out.i, &e.i));
+    assert!(close(&out.branches, e.c.as_ref().unwrap()));
+    // No row was left at its initial zeros.
+    assert_eq!(
+        i64::try_from(
+            e.p.abs()
+                .sum_dim_intlist(1, false, Kind::Float)
+                .eq(0.0)
+                .sum(Kind::Int64)
+        )
+        .unwrap(),
+        0
+    );
+}
+
 #[test]
 fn the_mimic_network_trains_against_cached_squeeze_embeddings() {
     one_thread();
