@@ -15,7 +15,7 @@ fn specs(suite: &Suite, routes: std::ops::Range<usize>, n: usize) -> Vec<runner:
         conditions: vec!["Training".into()],
         tasks: vec!["Empty".into()],
         routes: Some(routes),
-        first_rep: 0,
+        ..Default::default()
     };
     let mut specs = runner::plan(suite, &filter, 1, 0);
     specs.truncate(n);

@@ -22,7 +22,7 @@ fn each_shipped_network_drives_a_short_route_to_the_goal() {
         conditions: vec!["Training".into()],
         tasks: vec!["Empty".into()],
         routes: Some(3..4),
-        first_rep: 0,
+        ..Default::default()
     };
     let mut specs = runner::plan(&suite, &filter, 1, 0);
     specs.truncate(1);

@@ -26,7 +26,7 @@ fn the_map_video_shows_the_ego_window_beside_the_town() {
         conditions: vec!["Training".into()],
         tasks: vec!["Empty".into()],
         routes: Some(3..4),
-        first_rep: 0,
+        ..Default::default()
     };
     let spec = runner::plan(&suite, &filter, 1, 0).remove(0);
     let assets = Assets::load(std::slice::from_ref(&spec)).unwrap();

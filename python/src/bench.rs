@@ -208,7 +208,7 @@ fn plan(
         conditions,
         tasks: traffic,
         routes: routes.map(|(a, b)| a..b),
-        first_rep: 0,
+        ..Default::default()
     };
     let runner::Part { wanted, specs } = runner::plan_part(&suite, &filter, reps, seed, part);
     if wanted.is_empty() {

@@ -69,7 +69,7 @@ fn short_suite() -> (Suite, Vec<runner::EpisodeSpec>) {
         conditions: vec!["Training".into()],
         tasks: vec!["Empty".into()],
         routes: Some(3..5),
-        first_rep: 0,
+        ..Default::default()
     };
     let mut specs = runner::plan(&suite, &filter, 1, 0);
     specs.truncate(2);
