@@ -60,6 +60,20 @@ pub struct CollectConfig {
     pub episode_seconds: (f64, f64),
     /// Seed of the whole collection.
     pub seed: u64,
+    /// How far before the stop line the expert waits at a light that is not
+    /// green, m, beyond the usual stop zone (see
+    /// [`crate::driver::TL_STOP_ZONE_M`]). 0, the default, is the stop the
+    /// shipped networks learned; 13 puts the waiting car where its own
+    /// light's lamps are in the camera's view (README, "Why SAM stands at
+    /// junctions"), a diagnostic, not the original's rule.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub light_setback_m: f64,
+}
+
+/// Leaves the default setback out of `collection.ron`, so a file written
+/// before the field existed reads and writes the same.
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
 }
 
 impl CollectConfig {
@@ -78,6 +92,7 @@ impl CollectConfig {
             pedestrians: (50, 100),
             episode_seconds: (60.0, 300.0),
             seed: 0,
+            light_setback_m: 0.0,
         }
     }
 
@@ -161,6 +176,9 @@ pub struct EpisodePlan {
     pub start: usize,
     /// First goal.
     pub goal: usize,
+    /// The expert's extra stop distance before a light, m (the
+    /// collection's `light_setback_m`).
+    pub light_setback_m: f64,
 }
 
 /// The plan of episode `index`.
@@ -189,6 +207,7 @@ pub fn plan_episode(cfg: &CollectConfig, town: &Town, index: u64) -> EpisodePlan
         frames: (secs / FRAME_DT).round().max(1.0) as u64,
         start,
         goal,
+        light_setback_m: cfg.light_setback_m,
     }
 }
 
@@ -440,6 +459,13 @@ impl CollectConfig {
             return Err((
                 "episode_seconds",
                 format!("must be (lo, hi) with 0 < lo <= hi <= 86400, found ({a}, {b})"),
+            ));
+        }
+        let s = self.light_setback_m;
+        if !(s.is_finite() && (0.0..=30.0).contains(&s)) {
+            return Err((
+                "light_setback_m",
+                format!("must be in [0, 30] m, found {s}"),
             ));
         }
         if !(self.hours.is_finite() && self.hours > 0.0 && self.hours <= 1e6) {
@@ -727,7 +753,7 @@ fn open_episode(
         seed: plan.seed,
         ego: Some(plan.start),
     };
-    let ep = Episode::new(scenario, plan.goal)?;
+    let ep = Episode::new(scenario, plan.goal)?.with_light_setback(plan.light_setback_m);
     let noise = EpisodeNoise::new(stream(plan.seed, Purpose::Noise));
     // Later goals come from their own stream (the plan's seed, moved apart),
     // so how many goals an episode reaches never shifts its other draws.

@@ -100,6 +100,7 @@ pub struct Episode {
     info: EpisodeInfo,
     infractions: Infractions,
     armed: (bool, bool),
+    light_setback: f64,
 }
 
 impl Episode {
@@ -125,7 +126,15 @@ impl Episode {
             info,
             infractions: Infractions::default(),
             armed: (true, true),
+            light_setback: 0.0,
         })
+    }
+
+    /// Moves the light rule's stop point `m` metres further back from the
+    /// stop line (a collection setting, `light_setback_m`; 0 by default).
+    pub fn with_light_setback(mut self, m: f64) -> Self {
+        self.light_setback = m;
+        self
     }
 
     /// Plans a new route from where the ego is to spawn point `goal`, for
@@ -188,7 +197,13 @@ impl Episode {
     }
     /// The stop intentions of this frame.
     pub fn intentions(&self, wp: &Waypoints) -> Intentions {
-        driver::intentions(&self.world, &self.route, self.progress, wp)
+        driver::intentions(
+            &self.world,
+            &self.route,
+            self.progress,
+            wp,
+            self.light_setback,
+        )
     }
 
     /// What a driver sees now.

@@ -242,6 +242,25 @@ fn other_settings_in_the_same_directory_are_refused() {
     assert!(err.contains("other settings"), "{err}");
 }
 
+#[test]
+fn a_light_setback_out_of_range_is_refused_naming_the_setting() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("d");
+    let mut args = collect_args(out.to_str().unwrap(), "0.01");
+    args.push("--light-setback=-1");
+    let (ok, _, err) = sim(&args);
+    assert!(!ok);
+    assert!(err.contains("light_setback_m"), "{err}");
+    // And a file without the setting reads as setback 0, as before it existed.
+    let src = ron::to_string(&sim::collect::CollectConfig::paper(
+        sim::collect::Split::Train,
+    ))
+    .unwrap();
+    assert!(!src.contains("light_setback_m"), "{src}");
+    let cfg = sim::collect::CollectConfig::from_ron(&src, std::path::Path::new("c.ron")).unwrap();
+    assert_eq!(cfg.light_setback_m, 0.0);
+}
+
 /// `sim ARGS` through `sh` with a file-size limit of `kb` KiB and SIGXFSZ
 /// ignored, so a write past it fails as on a full disk (EFBIG) instead of
 /// killing the process.

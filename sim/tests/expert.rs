@@ -46,7 +46,7 @@ fn intent(w: &World, route: &Route) -> Intentions {
     let e = w.measurements().ego.unwrap();
     let progress = route.line.project(e.pos).s;
     let wp = waypoints(w, route, progress);
-    intentions(w, route, progress, &wp)
+    intentions(w, route, progress, &wp, 0.0)
 }
 
 #[test]
@@ -71,6 +71,34 @@ fn red_light_ahead_ramps_then_stops() {
     let (_, _, s, route) = lit_approach(&t, 55.0);
     common::start_on(&mut w, lane, s, 0.0);
     assert_eq!(intent(&w, &route).traffic_light, 1.0);
+}
+
+/// The light rule with the stop point set back `setback` m.
+fn intent_set_back(w: &World, route: &Route, setback: f64) -> f64 {
+    let e = w.measurements().ego.unwrap();
+    let progress = route.line.project(e.pos).s;
+    let wp = waypoints(w, route, progress);
+    intentions(w, route, progress, &wp, setback).traffic_light
+}
+
+#[test]
+fn a_set_back_stop_point_moves_the_ramp_and_the_zone_back() {
+    let t = common::town01();
+    let mut w = common::empty_world(&t);
+    let (light, lane, s, route) = lit_approach(&t, 33.0);
+    common::start_on(&mut w, lane, s, 0.0);
+    w.hold_light(light, Some(LightState::Red));
+    // 33 m before the line with a 13 m setback is 20 m before the stop point.
+    let i = intent_set_back(&w, &route, 13.0);
+    assert!((i - (17.75 + 2.0) / 40.0).abs() < 0.02, "{i}");
+    // Between the set-back point and the line: stop now, as in the zone.
+    let (_, _, s, route) = lit_approach(&t, 10.0);
+    common::start_on(&mut w, lane, s, 0.0);
+    assert_eq!(intent_set_back(&w, &route, 13.0), 0.0);
+    assert!(intent_set_back(&w, &route, 0.0) > 0.0);
+    // A green light never stops, set back or not.
+    w.hold_light(light, Some(LightState::Green));
+    assert_eq!(intent_set_back(&w, &route, 13.0), 1.0);
 }
 
 #[test]
@@ -135,7 +163,7 @@ fn expert_acts(expert: &mut Expert, w: &World, route: &Route) -> Control {
     let obs = sim::driver::Observation {
         speed: e.speed,
         camera: None,
-        intentions: intentions(w, route, progress, &wp),
+        intentions: intentions(w, route, progress, &wp, 0.0),
         waypoints: wp,
         world: w,
     };

@@ -88,8 +88,16 @@ pub const TL_STOP_ZONE_M: f64 = 3.0;
 /// because it changes every label.
 pub const TL_RAMP_OFFSET_M: f64 = 2.0;
 
-/// The three intentions for the ego at distance `progress` along `route`.
-pub fn intentions(world: &World, route: &Route, progress: f64, wp: &Waypoints) -> Intentions {
+/// The three intentions for the ego at distance `progress` along `route`;
+/// the light rule stops `light_setback` m further before the line than its
+/// stop zone (0 for the shipped networks' data).
+pub fn intentions(
+    world: &World,
+    route: &Route,
+    progress: f64,
+    wp: &Waypoints,
+    light_setback: f64,
+) -> Intentions {
     let m = world.measurements();
     let Some(ego) = m.ego else {
         return Intentions::default();
@@ -150,7 +158,7 @@ pub fn intentions(world: &World, route: &Route, progress: f64, wp: &Waypoints) -
     }
 
     Intentions {
-        traffic_light: traffic_light(world, route, progress),
+        traffic_light: traffic_light(world, route, progress, light_setback),
         vehicle,
         pedestrian,
     }
@@ -168,7 +176,11 @@ pub fn intentions(world: &World, route: &Route, progress: f64, wp: &Waypoints) -
 /// stop for yellow, and the controller brakes as hard as the car can when
 /// the ramp asks for more than it has (a yellow that turned inside the
 /// car's braking distance is crossed anyway; the judge counts those).
-fn traffic_light(world: &World, route: &Route, progress: f64) -> f64 {
+///
+/// `setback` moves the ramp and the stop zone that far back from the line;
+/// a car already inside the set-back stretch when the light stops being
+/// green brakes at once, as one inside the stop zone does.
+fn traffic_light(world: &World, route: &Route, progress: f64, setback: f64) -> f64 {
     let front = progress + CarSpec::default().size.0 / 2.0;
     let Some((i, &(start, _, _))) = route
         .crossings
@@ -178,7 +190,7 @@ fn traffic_light(world: &World, route: &Route, progress: f64) -> f64 {
     else {
         return 1.0;
     };
-    let d = start - front;
+    let d = start - front - setback;
     let Some(state) = route.approaches[i].and_then(|l| world.lights().approach_state(l)) else {
         return 1.0;
     };

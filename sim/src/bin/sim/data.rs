@@ -43,6 +43,11 @@ pub struct CollectArgs {
     /// Collection seed.
     #[arg(long, default_value_t = 0)]
     seed: u64,
+    /// The expert waits this many metres further before the stop line of a
+    /// light that is not green (0: the usual stop, the shipped networks'
+    /// data; 13: where its own light's lamps are in the camera's view).
+    #[arg(long, default_value_t = 0.0)]
+    light_setback: f64,
     /// Output directory (default: data/<split>).
     #[arg(long)]
     out: Option<PathBuf>,
@@ -170,6 +175,7 @@ fn collect_setup(args: CollectArgs) -> (CollectConfig, PathBuf, usize) {
         pedestrians,
         episode_seconds,
         seed,
+        light_setback,
         out,
         workers,
         shard: _,
@@ -188,6 +194,7 @@ fn collect_setup(args: CollectArgs) -> (CollectConfig, PathBuf, usize) {
     cfg.pedestrians = pedestrians;
     cfg.episode_seconds = episode_seconds;
     cfg.seed = seed;
+    cfg.light_setback_m = light_setback;
     let out = out.unwrap_or_else(|| {
         PathBuf::from("data").join(match split {
             Split::Train => "train",
