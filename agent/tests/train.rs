@@ -25,6 +25,29 @@ fn synthetic(dir: &Path) -> Dataset {
     Dataset::open(dir, None).unwrap()
 }
 
+/// A tiny squeeze run of `steps` steps on `ds`, in `dir`.
+fn squeeze_run(ds: &Dataset, dir: &Path, steps: u64) {
+    train::train(
+        &tiny_config(NetKind::Squeeze, 4, steps),
+        ds,
+        None,
+        None,
+        dir,
+        &opts(None),
+    )
+    .unwrap();
+}
+
+/// The segmentation-and-intentions batch of frames `idx`.
+fn squeeze_batch(ds: &Dataset, idx: &[usize]) -> agent::data::Batch {
+    let mut readers = ds.readers().unwrap();
+    let needs = agent::data::Needs {
+        seg: true,
+        rgb: false,
+    };
+    agent::data::loader::read_batch(ds, &mut readers, idx, needs).unwrap()
+}
+
 #[test]
 fn checkpoint_round_trip_keeps_outputs_and_refuses_other_networks() {
     one_thread();
@@ -90,26 +113,13 @@ fn embeddings_fill_their_rows_batch_by_batch_up_to_a_partial_last_batch() {
     let tmp = tempfile::tempdir().unwrap();
     let ds = synthetic(&tmp.path().join("data"));
     let sq = tmp.path().join("squeeze");
-    train::train(
-        &tiny_config(NetKind::Squeeze, 4, 1),
-        &ds,
-        None,
-        None,
-        &sq,
-        &opts(None),
-    )
-    .unwrap();
+    squeeze_run(&ds, &sq, 1);
     let (_, model, _) = RunDir(sq).load_model(Device::Cpu, Pick::Stale).unwrap();
     // 80 frames in batches of 3: the last holds 2.
     assert_eq!(ds.len() % 3, 2);
     let e = embed::compute(&model, &ds, 3, Device::Cpu, false).unwrap();
-    let mut readers = ds.readers().unwrap();
-    let needs = agent::data::Needs {
-        seg: true,
-        rgb: false,
-    };
     let all: Vec<usize> = (0..ds.len()).collect();
-    let b = agent::data::loader::read_batch(&ds, &mut readers, &all, needs).unwrap();
+    let b = squeeze_batch(&ds, &all);
     let out = tch::no_grad(|| model.net.forward_t(&b.to_device(Device::Cpu).0, false));
     let close = |a: &tch::Tensor, b: &tch::Tensor| a.allclose(b, 1e-5, 1e-5, false);
     assert!(close(&out.p, &e.p) && close(&out.m, &e.m) && close(&out.i, &e.i));
@@ -133,15 +143,7 @@ fn the_mimic_network_trains_against_cached_squeeze_embeddings() {
     let tmp = tempfile::tempdir().unwrap();
     let ds = synthetic(&tmp.path().join("data"));
     let sq = tmp.path().join("squeeze");
-    train::train(
-        &tiny_config(NetKind::Squeeze, 4, 4),
-        &ds,
-        None,
-        None,
-        &sq,
-        &opts(None),
-    )
-    .unwrap();
+    squeeze_run(&ds, &sq, 4);
     // While another process computes this cache, a second one is refused
     // by name rather than racing it.
     let cache = embed::cache_path(&sq, &ds, 4);
@@ -163,12 +165,7 @@ fn the_mimic_network_trains_against_cached_squeeze_embeddings() {
     let (_, model, _) = RunDir(sq.clone())
         .load_model(Device::Cpu, Pick::Stale)
         .unwrap();
-    let mut readers = ds.readers().unwrap();
-    let needs = agent::data::Needs {
-        seg: true,
-        rgb: false,
-    };
-    let b = agent::data::loader::read_batch(&ds, &mut readers, &[5, 17], needs).unwrap();
+    let b = squeeze_batch(&ds, &[5, 17]);
     let out = tch::no_grad(|| model.net.forward_t(&b.to_device(Device::Cpu).0, false));
     let sel = e.select(&b.index_tensor(), Device::Cpu);
     assert!(out.p.allclose(&sel.p, 1e-5, 1e-5, false));

@@ -43,10 +43,15 @@ fn crossing_scene(t: &Town) -> (&sim::town::Road, usize, Route, impl Fn(f64) -> 
 }
 
 fn intent(w: &World, route: &Route) -> Intentions {
+    intent_with_setback(w, route, 0.0)
+}
+
+/// The intentions with the light rule's stop point set back `setback` m.
+fn intent_with_setback(w: &World, route: &Route, setback: f64) -> Intentions {
     let e = w.measurements().ego.unwrap();
     let progress = route.line.project(e.pos).s;
     let wp = waypoints(w, route, progress);
-    intentions(w, route, progress, &wp, 0.0)
+    intentions(w, route, progress, &wp, setback)
 }
 
 #[test]
@@ -73,14 +78,6 @@ fn red_light_ahead_ramps_then_stops() {
     assert_eq!(intent(&w, &route).traffic_light, 1.0);
 }
 
-/// The light rule with the stop point set back `setback` m.
-fn intent_set_back(w: &World, route: &Route, setback: f64) -> f64 {
-    let e = w.measurements().ego.unwrap();
-    let progress = route.line.project(e.pos).s;
-    let wp = waypoints(w, route, progress);
-    intentions(w, route, progress, &wp, setback).traffic_light
-}
-
 #[test]
 fn a_set_back_stop_point_moves_the_ramp_and_the_zone_back() {
     let t = common::town01();
@@ -89,16 +86,16 @@ fn a_set_back_stop_point_moves_the_ramp_and_the_zone_back() {
     common::start_on(&mut w, lane, s, 0.0);
     w.hold_light(light, Some(LightState::Red));
     // 33 m before the line with a 13 m setback is 20 m before the stop point.
-    let i = intent_set_back(&w, &route, 13.0);
+    let i = intent_with_setback(&w, &route, 13.0).traffic_light;
     assert!((i - (17.75 + 2.0) / 40.0).abs() < 0.02, "{i}");
     // Between the set-back point and the line: stop now, as in the zone.
     let (_, _, s, route) = lit_approach(&t, 10.0);
     common::start_on(&mut w, lane, s, 0.0);
-    assert_eq!(intent_set_back(&w, &route, 13.0), 0.0);
-    assert!(intent_set_back(&w, &route, 0.0) > 0.0);
+    assert_eq!(intent_with_setback(&w, &route, 13.0).traffic_light, 0.0);
+    assert!(intent_with_setback(&w, &route, 0.0).traffic_light > 0.0);
     // A green light never stops, set back or not.
     w.hold_light(light, Some(LightState::Green));
-    assert_eq!(intent_set_back(&w, &route, 13.0), 1.0);
+    assert_eq!(intent_with_setback(&w, &route, 13.0).traffic_light, 1.0);
 }
 
 #[test]
