@@ -44,11 +44,9 @@ def lamps(frame):
 
 
 def situations(ds):
-    """(frame index, situation, frame) for the frames of the two situations,
-    episode by episode (a standstill never spans two episodes)."""
-    start = 0
-    for path, _ in ds.episodes():
-        n = len(samdrive._native.EpisodeFile(path))
+    """(situation, frame) for the frames of the two situations, episode by
+    episode (a standstill never spans two episodes)."""
+    for _, start, n in ds.spans():
         waited = False
         for i in range(start, start + n):
             f = ds[i]
@@ -56,10 +54,9 @@ def situations(ds):
                 waited = False
             elif f["intentions"][0] == 0.0:
                 waited = True
-                yield i, "waiting at a light", f
+                yield "waiting at a light", f
             elif waited:
-                yield i, "light turned green", f
-        start += n
+                yield "light turned green", f
 
 
 def main():
@@ -72,7 +69,7 @@ def main():
         ds = samdrive.Dataset(d)
         counts = collections.defaultdict(collections.Counter)
         seen = collections.Counter()
-        for i, situation, f in situations(ds):
+        for situation, f in situations(ds):
             seen[situation] += 1
             if situation == "waiting at a light" and seen[situation] % args.every:
                 continue

@@ -50,38 +50,40 @@ pub fn compute(
     // The outputs are allocated whole up front and each batch is copied
     // into its rows: keeping thousands of small per-batch tensors alive
     // between the large, freed activations fragmented the heap so that
-    // resident memory grew to 8.5 GB for 1.1 GB of embeddings over the
+    // resident memory grew to 8.8 GB for 1.1 GB of embeddings over the
     // 10-hour set (README, "Memory over long runs").
     let n = ds.len() as i64;
-    let opts = (tch::Kind::Float, Device::Cpu);
-    let e = Embeddings {
-        p: Tensor::zeros([n, crate::model::head::PERCEPTION], opts),
-        m: Tensor::zeros([n, crate::model::head::EMBED], opts),
-        i: Tensor::zeros([n, crate::model::head::EMBED], opts),
-        c: Some(Tensor::zeros([n, crate::model::head::BRANCHES, 3], opts)),
-    };
+    let zeros = |shape: &[i64]| Tensor::zeros(shape, (tch::Kind::Float, Device::Cpu));
+    let p = zeros(&[n, crate::model::head::PERCEPTION]);
+    let m = zeros(&[n, crate::model::head::EMBED]);
+    let i = zeros(&[n, crate::model::head::EMBED]);
+    let c = zeros(&[n, crate::model::head::BRANCHES, 3]);
     let all: Vec<usize> = (0..ds.len()).collect();
     let mut at = 0i64;
     for chunk in all.chunks(batch.max(1)) {
         let b = read_batch(ds, &mut readers, chunk, needs)?;
         let (input, _) = b.to_device(device);
         let out = tch::no_grad(|| model.net.forward_t(&input, false));
-        let rows = chunk.len() as i64;
-        let put = |dst: &Tensor, src: &Tensor| {
-            dst.narrow(0, at, rows)
-                .copy_(&src.to_kind(tch::Kind::Float));
-        };
-        put(&e.p, &out.p);
-        put(&e.m, &out.m);
-        put(&e.i, &out.i);
-        if let Some(c) = &e.c {
-            put(c, &out.branches);
+        let len = chunk.len() as i64;
+        // `copy_` converts kind and device itself.
+        for (dst, src) in [
+            (&p, &out.p),
+            (&m, &out.m),
+            (&i, &out.i),
+            (&c, &out.branches),
+        ] {
+            dst.narrow(0, at, len).copy_(src);
         }
-        at += rows;
+        at += len;
         bar.inc(chunk.len() as u64);
     }
     bar.finish();
-    Ok(e)
+    Ok(Embeddings {
+        p,
+        m,
+        i,
+        c: Some(c),
+    })
 }
 
 /// The cache file of `ds` in the squeeze run `squeeze`, for the weights

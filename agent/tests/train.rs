@@ -105,7 +105,7 @@ fn checkpoint_round_trip_keeps_outputs_and_refuses_other_networks() {
 /// Regression (embeddings that fragmented the heap): the embeddings are now
 /// written into rows allocated up front, batch by batch, instead of kept
 /// as per-batch tensors and joined at the end (which grew resident memory
-/// to 8.5 GB over the 10-hour set). Every row, the last partial batch's
+/// to 8.8 GB over the 10-hour set). Every row, the last partial batch's
 /// too, must still be its frame's forward pass.
 #[test]
 fn embeddings_fill_their_rows_batch_by_batch_up_to_a_partial_last_batch() {

@@ -68,6 +68,12 @@ class Dataset:
     def __len__(self):
         return self._len
 
+    def spans(self):
+        """(episode file, index of its first frame, its frame count), in
+        order: where each episode's frames lie in the collection."""
+        ends = self._starts[1:] + [self._len]
+        return [(p, a, b - a) for p, a, b in zip(self._paths, self._starts, ends)]
+
     def episodes(self):
         """The episode files, in order, with their settings."""
         return [(p, json.loads(self._file(p).meta())) for p in self._paths]

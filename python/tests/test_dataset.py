@@ -22,6 +22,10 @@ def test_reads_every_frame_verify_counts(collection):
     assert ds[-1]["speed"] == f["speed"]
     meta = ds.episodes()[0][1]
     assert meta["town"] == "Town01"
+    spans = ds.spans()
+    assert [p for p, _, _ in spans] == [p for p, _ in ds.episodes()]
+    assert spans[0][1] == 0 and sum(n for _, _, n in spans) == len(ds)
+    assert all(a + n == b for (_, a, n), (_, b, _) in zip(spans, spans[1:]))
 
 
 def test_bad_indices_and_folders_are_named(collection, tmp_path):
