@@ -63,12 +63,11 @@ enum DrivePrecision {
 
 #[derive(Args, Clone)]
 struct RunArgs {
-    /// expert (the privileged ceiling; the default until the shipped SAM
-    /// drives, see the README); a shipped network (sam, sam-nm, squeeze:
-    /// models/*-cpu); or your own run, squeeze:RUN_DIR, mimic:RUN_DIR,
+    /// A shipped network (sam, the default: the paper's method; sam-nm,
+    /// squeeze: models/*-cpu); expert (the privileged ceiling); or your own run, squeeze:RUN_DIR, mimic:RUN_DIR,
     /// sam-nm:RUN_DIR, cilrs:RUN_DIR, control-mimic:RUN_DIR, res-nm:RUN_DIR, multi-task:RUN_DIR or net:RUN_DIR, with @stale (default), @best or @last
     /// for the checkpoint.
-    #[arg(long, default_value = "expert")]
+    #[arg(long, default_value = "sam")]
     driver: DriverSpec,
     /// Repetitions, each with its own traffic seeds (the paper: 3).
     #[arg(long, default_value_t = 3)]

@@ -1,9 +1,9 @@
 //! The networks shipped under `models/` load by name and drive a short
-//! NoCrash route (Training, Empty, route 3, 155 m): the squeeze network to
-//! the goal. SAM and SAM-NM do not drive well yet (README, "Reproducing
-//! SAM": they stand still at junctions and at the start and do not move
-//! off again — SAM drives 20 m of this route, SAM-NM none), so for them
-//! this test holds only what they do now: the file loads by name and the
+//! NoCrash route (Training, Empty, route 3, 155 m): the squeeze network and
+//! SAM to the goal (SAM reached it in all 8 of its benchmark episodes of
+//! this route, 4 weathers × 2 repetitions). SAM-NM does not drive it (it
+//! stands at the start in all 8: README, "Reproducing SAM"), so for it this
+//! test holds only what it does now: the file loads by name and the
 //! episode runs to its end without an error.
 
 use bench::driver_spec::{DriverSpec, SHIPPED};
@@ -11,9 +11,9 @@ use bench::record::{self, Results};
 use bench::runner::{self, Filter, Run};
 use bench::suite::Suite;
 
-/// The shipped networks measured to reach this route's goal (add SAM and
-/// SAM-NM here once they drive).
-const REACHES_GOAL: [&str; 1] = ["squeeze"];
+/// The shipped networks measured to reach this route's goal (add SAM-NM
+/// here once it drives).
+const REACHES_GOAL: [&str; 2] = ["squeeze", "sam"];
 
 #[test]
 fn each_shipped_network_drives_a_short_route_to_the_goal() {
