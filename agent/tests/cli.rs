@@ -76,8 +76,8 @@ fn every_training_command_of_the_scripts_parses() {
             let args: Vec<String> = rest
                 .split_whitespace()
                 .map(|a| match a {
-                    "data/train" => "/nowhere/data".into(),
-                    "data/val" => "/nowhere/val".into(),
+                    "data/train" | "data/train-s13" => "/nowhere/data".into(),
+                    "data/val" | "data/val-s13" => "/nowhere/val".into(),
                     other => other.into(),
                 })
                 .collect();
@@ -93,6 +93,7 @@ fn every_training_command_of_the_scripts_parses() {
             checked += 1;
         }
     }
-    // compare: 8 networks; ablate: 3 squeeze + 3 + 2 + 4 + 2 mimic.
-    assert_eq!(checked, 8 + 14);
+    // compare: 8 networks, each in two steps; ablate: 3 squeeze + 3 + 2 +
+    // 4 + 2 mimic, the mimic networks in two steps.
+    assert_eq!(checked, 8 * 2 + 3 + 11 * 2);
 }
