@@ -1,8 +1,8 @@
 //! The networks shipped under `models/` load by name and drive a short
 //! NoCrash route (Training, Empty, route 3, 155 m): the squeeze network and
-//! SAM to the goal (SAM reached it in all 8 of its benchmark episodes of
-//! this route, 4 weathers × 2 repetitions). SAM-NM does not drive it (it
-//! stands at the start in all 8: README, "Reproducing SAM"), so for it this
+//! SAM to the goal (SAM reached it in all 12 of its benchmark episodes of
+//! this route, 4 weathers × 3 repetitions). SAM-NM does not drive it (it
+//! stands at the start in all 12: README, "Reproducing SAM"), so for it this
 //! test holds only what it does now: the file loads by name and the
 //! episode runs to its end without an error.
 
