@@ -95,6 +95,25 @@ impl std::str::FromStr for DriverSpec {
     }
 }
 
+/// `<checkpoint file> <bytes> crc <crc> config crc <crc>` of the run in
+/// `dir` for the checkpoint `pick` resolves to.
+fn run_identity(dir: &std::path::Path, pick: Pick) -> Result<String, String> {
+    let run = agent::train::RunDir(dir.to_path_buf());
+    let ckpt = run
+        .checkpoint(pick)
+        .ok_or_else(|| format!("{}: no checkpoint", dir.display()))?;
+    let read = |p: &std::path::Path| std::fs::read(p).map_err(|e| format!("{}: {e}", p.display()));
+    let weights = read(&ckpt)?;
+    let config = read(&run.config())?;
+    Ok(format!(
+        "{} {} crc {:08x} config crc {:08x}",
+        ckpt.file_name().unwrap_or_default().to_string_lossy(),
+        weights.len(),
+        crc32fast::hash(&weights),
+        crc32fast::hash(&config)
+    ))
+}
+
 /// `RUN@best` → (`RUN`, best); no suffix: where early stopping fired.
 fn split_pick(rest: &str) -> Result<(&str, Pick), String> {
     match rest.rsplit_once('@') {
@@ -206,6 +225,30 @@ impl DriverSpec {
             }
         }
         Ok(())
+    }
+
+    /// What makes this driver this driver, in one line, for the results
+    /// folder's `driver.txt` (`harness::identity`): `expert`, or the
+    /// network's kind and, for its run (and a two-stage driver's perception
+    /// run), the checkpoint that drives with its size and CRC-32 and the
+    /// settings' CRC-32 — not the path, so a moved run is still itself.
+    pub fn identity(&self) -> Result<String, String> {
+        let Self::Network {
+            kind,
+            path,
+            pick,
+            perception,
+            ..
+        } = self
+        else {
+            return Ok("expert".into());
+        };
+        let mut line = kind.clone();
+        for run in perception.iter().chain(std::iter::once(path)) {
+            line.push(' ');
+            line.push_str(&run_identity(run, *pick)?);
+        }
+        Ok(line)
     }
 
     /// A fresh driver; networks run on the CPU with `threads` libtorch threads.

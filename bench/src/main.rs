@@ -7,6 +7,7 @@ use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use bench::driver_spec::DriverSpec;
+use bench::identity;
 use bench::lockstep;
 use bench::record::{EpisodeKey, EpisodeRecord, EpisodeSpec, Results};
 use bench::report;
@@ -206,6 +207,7 @@ fn prepare(name: &str, a: &RunArgs) -> Result<Job> {
     let dir = a.results.join(name).join(&driver_name);
     let results = shard::open_results(&dir, a.shard)?;
     let todo = specs.iter().filter(|s| !results.has(&s.key)).count();
+    settle_identity(&dir, a, !results.records.is_empty() || todo < specs.len())?;
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let workers = a.workers.unwrap_or(cores);
     let batch = batch_size(a, bf16)?;
@@ -222,6 +224,22 @@ fn prepare(name: &str, a: &RunArgs) -> Result<Job> {
         workers,
         batch,
     })
+}
+
+/// Refuses a results folder that another driver of the same name wrote
+/// (other weights behind `sam`, a run trained on), so that a resumed run
+/// never mixes two drivers' episodes in one table.
+fn settle_identity(dir: &Path, a: &RunArgs, has_records: bool) -> Result<()> {
+    let identity = a.driver.identity().map_err(anyhow::Error::msg)?;
+    if identity::settle(dir, &identity, has_records)? == identity::Settled::Adopted {
+        eprintln!(
+            "{}: no record of which driver wrote its episodes; taken to be this one ({identity}), \
+             and recorded in {}",
+            dir.display(),
+            identity::FILE
+        );
+    }
+    Ok(())
 }
 
 /// The suite to run: `--suite`'s file when given, else the built-in one.

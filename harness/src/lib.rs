@@ -18,6 +18,8 @@
 //! - [`lockstep`]: episodes side by side in batch slots, one batched
 //!   driver call per frame (how networks are benchmarked).
 //! - [`record`]: `episodes.jsonl`, appended per episode, resumable.
+//! - [`identity`]: which driver wrote a results folder, so that a resumed
+//!   run never mixes two drivers' episodes under one name.
 //! - [`shard`]: shard I of N of a run, for clusters; the tables read
 //!   every shard's file.
 //! - [`table`]: success tables `mean ± std` over repetitions, km per
@@ -29,6 +31,7 @@
 //! - [`video`]: bird's-eye and camera GIFs of chosen episodes.
 
 pub mod episode;
+pub mod identity;
 /// The judge lives in `sim` (one verdict for every runner); re-exported
 /// here, where the benchmarks' code names it.
 pub use sim::judge;

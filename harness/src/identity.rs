@@ -1,0 +1,120 @@
+//! Which driver wrote a results folder.
+//!
+//! Results are filed by the driver's name (`results/nocrash/sam/`), and a
+//! run resumes by skipping the episodes already recorded there. A name can
+//! outlive its weights — a shipped network replaced, a run trained on — and
+//! a resumed run would then mix two drivers' episodes in one table without
+//! a word. So the folder keeps the identity of the driver that wrote it
+//! (`driver.txt`: for a network, its checkpoint's and settings' checksums),
+//! and a run with another identity is refused before it drives anything.
+
+use std::path::{Path, PathBuf};
+
+/// The file in a results folder that names its driver.
+pub const FILE: &str = "driver.txt";
+
+/// A results folder that another driver wrote, or one that cannot be read.
+#[derive(Debug, thiserror::Error)]
+pub enum IdentityError {
+    /// I/O.
+    #[error("{0}: {1}")]
+    Io(PathBuf, #[source] std::io::Error),
+    /// The recorded identity is not this run's.
+    #[error(
+        "{dir}: its episodes were driven by\n  {recorded}\nnot by this run's\n  {now}\n\
+         (the same name, other weights or settings): move the folder away, or pass \
+         --results DIR to file this run elsewhere"
+    )]
+    Other {
+        /// The results folder.
+        dir: PathBuf,
+        /// What `driver.txt` says.
+        recorded: String,
+        /// This run's identity.
+        now: String,
+    },
+}
+
+/// What [`settle`] found.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Settled {
+    /// A folder without records: the identity is now recorded.
+    New,
+    /// The same driver as before.
+    Same,
+    /// Records from before identities were kept: assumed to be this
+    /// driver's, and its identity recorded (the caller says so).
+    Adopted,
+}
+
+/// Checks that the results folder `dir` was written by the driver
+/// `identity` (one line) and records it where nothing is recorded yet;
+/// `has_records` says whether the folder holds episodes already.
+pub fn settle(dir: &Path, identity: &str, has_records: bool) -> Result<Settled, IdentityError> {
+    let path = dir.join(FILE);
+    match std::fs::read_to_string(&path) {
+        Ok(text) if text.trim() == identity.trim() => Ok(Settled::Same),
+        Ok(text) => Err(IdentityError::Other {
+            dir: dir.to_path_buf(),
+            recorded: text.trim().to_string(),
+            now: identity.trim().to_string(),
+        }),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            std::fs::create_dir_all(dir).map_err(|e| IdentityError::Io(dir.to_path_buf(), e))?;
+            let line = format!("{}\n", identity.trim());
+            sim::fsutil::write_atomic(&path, line.as_bytes())
+                .map_err(|e| IdentityError::Io(path.clone(), e))?;
+            Ok(if has_records {
+                Settled::Adopted
+            } else {
+                Settled::New
+            })
+        }
+        Err(e) => Err(IdentityError::Io(path, e)),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_new_folder_records_its_driver_and_accepts_it_again() {
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path().join("results/nocrash/sam");
+        assert_eq!(settle(&dir, "mimic abc", false).unwrap(), Settled::New);
+        assert_eq!(
+            std::fs::read_to_string(dir.join(FILE)).unwrap(),
+            "mimic abc\n"
+        );
+        assert_eq!(settle(&dir, "mimic abc", true).unwrap(), Settled::Same);
+    }
+
+    #[test]
+    fn another_driver_under_the_same_name_is_refused_and_nothing_changes() {
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path();
+        settle(dir, "mimic abc", false).unwrap();
+        let err = settle(dir, "mimic def", true).unwrap_err();
+        let msg = err.to_string();
+        assert!(
+            msg.contains("mimic abc") && msg.contains("mimic def") && msg.contains("--results"),
+            "{msg}"
+        );
+        assert!(msg.contains(&dir.display().to_string()), "{msg}");
+        assert_eq!(
+            std::fs::read_to_string(dir.join(FILE)).unwrap(),
+            "mimic abc\n"
+        );
+    }
+
+    #[test]
+    fn records_from_before_identities_are_adopted() {
+        let tmp = tempfile::tempdir().unwrap();
+        assert_eq!(
+            settle(tmp.path(), "expert", true).unwrap(),
+            Settled::Adopted
+        );
+        assert_eq!(settle(tmp.path(), "expert", true).unwrap(), Settled::Same);
+    }
+}
