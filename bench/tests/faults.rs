@@ -1,5 +1,6 @@
 //! Faults a long benchmark meets: a second run writing the same results
-//! file, and a disk that fills up mid-run.
+//! file, a disk that fills up mid-run, and a results folder that another
+//! driver of the same name wrote (`driver.txt`).
 
 use std::process::Command;
 
@@ -87,4 +88,35 @@ fn a_benchmark_that_cannot_write_stops_naming_the_file_and_resumes_to_the_same_r
     let (ok, err) = bench(&full, None);
     assert!(ok, "{err}");
     assert_eq!(sorted_records(&whole), sorted_records(&full));
+}
+
+#[test]
+fn a_results_folder_written_by_another_driver_is_refused_before_any_episode() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("nocrash/expert");
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(
+        dir.join("driver.txt"),
+        "mimic stale.ckpt 1 crc 0 config crc 0\n",
+    )
+    .unwrap();
+    let (ok, err) = bench(tmp.path(), None);
+    assert!(!ok, "the run went ahead");
+    assert!(
+        err.contains("mimic stale.ckpt") && err.contains("--results"),
+        "{err}"
+    );
+    let records = std::fs::read_to_string(dir.join("episodes.jsonl")).unwrap_or_default();
+    assert!(records.is_empty(), "it drove: {records}");
+}
+
+#[test]
+fn a_new_results_folder_records_its_driver_and_resumes_with_it() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (ok, err) = bench(tmp.path(), None);
+    assert!(ok, "{err}");
+    let id = std::fs::read_to_string(tmp.path().join("nocrash/expert/driver.txt")).unwrap();
+    assert_eq!(id, "expert\n");
+    let (ok, err) = bench(tmp.path(), None);
+    assert!(ok, "{err}");
 }
