@@ -51,6 +51,19 @@ pub enum Error {
     /// libtorch refused an operation.
     #[error("libtorch: {0}")]
     Torch(#[from] tch::TchError),
+    /// A run asked to be shipped before it finished training.
+    #[error(
+        "{path}: trained to step {step}, not yet {min_step}, and early stopping has not fired; \
+         train it on (the same command resumes), or ship with a lower --min-step"
+    )]
+    Unfinished {
+        /// The run directory.
+        path: PathBuf,
+        /// The step its latest checkpoint is at.
+        step: u64,
+        /// The step it was to reach.
+        min_step: u64,
+    },
 }
 
 /// Why a dataset (or its embeddings) cannot be trained on.

@@ -64,6 +64,10 @@ enum Cmd {
         /// data, the wall time.
         #[arg(long)]
         note: Vec<String>,
+        /// Refuse a run that has not reached this step, unless its early
+        /// stopping fired (so that an unfinished run is not shipped).
+        #[arg(long)]
+        min_step: Option<u64>,
     },
     /// Open loop, by situation: how often each network goes where the
     /// expert goes (standing at a light, starting off, moving), and how
@@ -308,8 +312,9 @@ fn main() -> Result<()> {
             out,
             checkpoint,
             note,
+            min_step,
         } => {
-            let p = agent::ship::ship(&run, checkpoint, &out, &note)?;
+            let p = agent::ship::ship(&run, checkpoint, &out, &note, min_step)?;
             println!(
                 "{}: {} checkpoint of {} (step {}{}) shipped",
                 out.display(),

@@ -46,16 +46,34 @@ pub fn shipped_dir(name: &str) -> PathBuf {
 
 /// Writes the run `run`'s checkpoint `pick` (weights only) and settings to
 /// `out`, with its provenance; returns the provenance.
-pub fn ship(run: &Path, pick: Pick, out: &Path, notes: &[String]) -> Result<Provenance, Error> {
+///
+/// With `min_step`, a run that has neither reached that step nor stopped
+/// early is refused before anything is written: a training run that was
+/// killed (or is still going) must not be shipped as if it had finished.
+pub fn ship(
+    run: &Path,
+    pick: Pick,
+    out: &Path,
+    notes: &[String],
+    min_step: Option<u64>,
+) -> Result<Provenance, Error> {
     let dir = RunDir(run.to_path_buf());
     let (config, model, progress) = dir.load_model(Device::Cpu, pick)?;
-    // The whole validation history is in the latest checkpoint (a best or
-    // stale one holds the rounds up to its own).
-    let history = if dir.last().exists() {
-        checkpoint::load(&dir.last())?.progress.validations
+    // How far the run got, and its whole validation history, are in the
+    // latest checkpoint (a best or stale one holds the rounds up to its own).
+    let latest = if dir.last().exists() {
+        checkpoint::load(&dir.last())?.progress
     } else {
-        progress.validations.clone()
+        progress.clone()
     };
+    if let Some(min_step) = min_step.filter(|&m| !latest.stopped && latest.step < m) {
+        return Err(Error::Unfinished {
+            path: run.to_path_buf(),
+            step: latest.step,
+            min_step,
+        });
+    }
+    let history = latest.validations;
     std::fs::create_dir_all(out).map_err(|e| Error::Io {
         path: out.to_path_buf(),
         source: e,

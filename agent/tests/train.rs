@@ -307,7 +307,22 @@ fn a_shipped_network_is_the_run_without_its_optimizer() {
     let run = tmp.path().join("run");
     train::train(&cfg, &ds, Some(&val), None, &run, &opts(None)).unwrap();
     let out = tmp.path().join("models").join("squeeze-tiny");
-    let p = agent::ship::ship(&run, Pick::Best, &out, &["a note".into()]).unwrap();
+    // Six steps without early stopping: not the seven asked for, so refused
+    // before anything is written.
+    let early = agent::ship::ship(&run, Pick::Best, &out, &[], Some(7)).unwrap_err();
+    assert!(
+        matches!(
+            early,
+            agent::Error::Unfinished {
+                step: 6,
+                min_step: 7,
+                ..
+            }
+        ),
+        "{early}"
+    );
+    assert!(!out.exists());
+    let p = agent::ship::ship(&run, Pick::Best, &out, &["a note".into()], Some(6)).unwrap();
     assert_eq!(p.checkpoint, Pick::Best);
     assert!(p.validation.is_some() && p.validations.len() == 2);
     assert_eq!(p.notes, ["a note"]);
