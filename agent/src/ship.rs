@@ -60,9 +60,11 @@ pub fn ship(
     let dir = RunDir(run.to_path_buf());
     let (config, model, progress) = dir.load_model(Device::Cpu, pick)?;
     // How far the run got, and its whole validation history, are in the
-    // latest checkpoint (a best or stale one holds the rounds up to its own).
-    let latest = if dir.last().exists() {
-        checkpoint::load(&dir.last())?.progress
+    // latest checkpoint (a best or stale one holds the rounds up to its own);
+    // read it again only when it is not the one just loaded.
+    let last = dir.last();
+    let latest = if last.exists() && dir.checkpoint(pick).as_ref() != Some(&last) {
+        checkpoint::load(&last)?.progress
     } else {
         progress.clone()
     };
