@@ -194,4 +194,26 @@ impl Assets {
         }
         Ok(Self { towns, weathers })
     }
+
+    /// Every town scene `specs` need on `renderer`, each with its ground
+    /// already baked under every sun they meet in that town. A worker
+    /// that prepared a town at its first episode there, and baked a sun
+    /// at its first frame under it, took memory in steps, hours into a
+    /// long run (a whole NoCrash repetition grew 5–10 % when the new town
+    /// started); prepared here, before the first episode, its memory is
+    /// all taken during the warm-up.
+    pub fn scenes(
+        &self,
+        renderer: &Renderer,
+        specs: &[&EpisodeSpec],
+    ) -> Result<BTreeMap<String, TownScene>, RunError> {
+        let mut scenes = BTreeMap::new();
+        for s in specs {
+            if !scenes.contains_key(&s.town) {
+                scenes.insert(s.town.clone(), renderer.prepare(&self.towns[&s.town])?);
+            }
+            renderer.bake(&scenes[&s.town], &self.weathers[&s.key.weather])?;
+        }
+        Ok(scenes)
+    }
 }

@@ -183,12 +183,10 @@ impl Worker {
         let t0 = Instant::now();
         let spec = sh.queue[i];
         let town = sh.assets.towns[&spec.town].clone();
-        if sh.renders && !self.scenes.contains_key(&spec.town) {
-            if self.renderer.is_none() {
-                self.renderer = Some(Renderer::new()?);
-            }
-            let scene = self.renderer.as_mut().expect("just made").prepare(&town)?;
-            self.scenes.insert(spec.town.clone(), scene);
+        if sh.renders && self.renderer.is_none() {
+            let renderer = Renderer::new()?;
+            self.scenes = sh.assets.scenes(&renderer, sh.queue)?;
+            self.renderer = Some(renderer);
         }
         let slot = &mut self.slots[k];
         slot.run = Some(Running::start(spec, sh.suite, Arc::clone(&town))?);

@@ -216,20 +216,13 @@ pub fn run(
                     let town = assets.towns[&spec.town].clone();
                     let weather = &assets.weathers[&spec.key.weather];
                     let looks = driver.needs_camera();
-                    if looks || run.videos != Videos::None {
-                        if renderer.is_none() {
-                            match Renderer::new() {
-                                Ok(r) => renderer = Some(r),
-                                Err(e) => return fail(e.into()),
-                            }
-                        }
-                        if !scenes.contains_key(&spec.town) {
-                            match renderer.as_mut().expect("just made").prepare(&town) {
-                                Ok(s) => {
-                                    scenes.insert(spec.town.clone(), s);
-                                }
-                                Err(e) => return fail(e.into()),
-                            }
+                    if (looks || run.videos != Videos::None) && renderer.is_none() {
+                        let made = Renderer::new()
+                            .map_err(RunError::from)
+                            .and_then(|r| Ok((assets.scenes(&r, &pending)?, r)));
+                        match made {
+                            Ok((s, r)) => (scenes, renderer) = (s, Some(r)),
+                            Err(e) => return fail(e),
                         }
                     }
                     let camera = if looks {

@@ -47,6 +47,9 @@ pub enum RenderError {
     /// Reading the images back failed.
     #[error("reading the camera images back failed: {0}")]
     Readback(String),
+    /// Uploading a town's ground texture failed.
+    #[error("uploading the ground texture failed: {0}")]
+    Bake(String),
     /// Only Mesa's software OpenGL is there, and it was not asked for.
     #[error(
         "only Mesa's software OpenGL can render here: half the camera speed of its software Vulkan driver, and two of it in one process have crashed; install the Vulkan driver (apt-get install -y mesa-vulkan-drivers libvulkan1, or run scripts/setup as root), or set SAMDRIVE_GL=1 to use OpenGL anyway (then one renderer per process: --workers 1)"
@@ -346,6 +349,25 @@ impl Renderer {
             map,
             suns: Mutex::new(Vec::new()),
         })
+    }
+
+    /// Bakes `scene`'s ground under `weather`'s sun now rather than at the
+    /// first frame that needs it. A long run that bakes every sun it will
+    /// meet before its first episode takes that memory up front (tens of MB
+    /// per town and sun, and as much again while baking): its later frames
+    /// allocate nothing new, and a run that does not fit fails at its start,
+    /// not hours in. The images do not change: a baked ground depends on the
+    /// town and the sun only.
+    pub fn bake(&self, scene: &TownScene, weather: &Weather) -> Result<(), RenderError> {
+        self.sun_ground(scene, weather);
+        // The ground's upload waits in a staging buffer for the next
+        // submission; submitted and finished here, so that suns baked one
+        // after another hold one upload at a time, not all of them.
+        self.queue.submit([]);
+        self.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|e| RenderError::Bake(e.to_string()))?;
+        Ok(())
     }
 
     /// The ground under `weather`'s sun, baked on first use.

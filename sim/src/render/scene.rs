@@ -65,4 +65,9 @@ impl TownScene {
     pub fn ground(&self) -> &GroundMap {
         &self.map
     }
+
+    /// How many sun directions the ground has been baked for so far.
+    pub fn suns_baked(&self) -> usize {
+        self.suns.lock().unwrap_or_else(|e| e.into_inner()).len()
+    }
 }
