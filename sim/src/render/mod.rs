@@ -139,6 +139,14 @@ impl RenderStats {
     }
 }
 
+/// What a baked ground depends on of a weather: its sun's direction.
+fn sun_key(weather: &Weather) -> (u64, u64) {
+    (
+        weather.sun_altitude_deg.to_bits(),
+        weather.sun_azimuth_deg.to_bits(),
+    )
+}
+
 /// Boxes farther than this from the camera are not drawn, m.
 pub const DRAW_DISTANCE: f64 = 150.0;
 /// What moves casts a shadow only this close to the camera, m.
@@ -359,6 +367,11 @@ impl Renderer {
     /// not hours in. The images do not change: a baked ground depends on the
     /// town and the sun only.
     pub fn bake(&self, scene: &TownScene, weather: &Weather) -> Result<(), RenderError> {
+        // Most weathers of a plan share a sun already baked: nothing to
+        // upload, nothing to wait for.
+        if scene.has_sun(sun_key(weather)) {
+            return Ok(());
+        }
         self.sun_ground(scene, weather);
         // The ground's upload waits in a staging buffer for the next
         // submission; submitted and finished here, so that suns baked one
@@ -372,10 +385,7 @@ impl Renderer {
 
     /// The ground under `weather`'s sun, baked on first use.
     fn sun_ground(&self, scene: &TownScene, weather: &Weather) -> Arc<SunGround> {
-        let key = (
-            weather.sun_altitude_deg.to_bits(),
-            weather.sun_azimuth_deg.to_bits(),
-        );
+        let key = sun_key(weather);
         let mut suns = scene.suns.lock().unwrap_or_else(|e| e.into_inner());
         if let Some(s) = suns.iter().find(|s| s.key == key) {
             return s.clone();

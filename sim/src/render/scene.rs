@@ -70,4 +70,10 @@ impl TownScene {
     pub fn suns_baked(&self) -> usize {
         self.suns.lock().unwrap_or_else(|e| e.into_inner()).len()
     }
+
+    /// Whether the ground is baked for the sun `key` already.
+    pub(super) fn has_sun(&self, key: (u64, u64)) -> bool {
+        let suns = self.suns.lock().unwrap_or_else(|e| e.into_inner());
+        suns.iter().any(|s| s.key == key)
+    }
 }
