@@ -8,6 +8,6 @@
 
 pub mod driver_spec;
 pub use harness::{
-    episode, identity, judge, lockstep, published, record, report, runner, shard, suite, table,
-    tape, video,
+    episode, identity, judge, lockstep, pairs, published, record, report, runner, shard, suite,
+    table, tape, video,
 };

@@ -17,6 +17,8 @@ use bench::suite::Suite;
 use bench::table::Score;
 use clap::{Args, Parser, Subcommand};
 
+mod compare;
+
 /// Lockstep slots for network drivers unless `--batch` says otherwise.
 const DEFAULT_BATCH: usize = 32;
 
@@ -45,6 +47,10 @@ enum Cmd {
     /// paper's supplementary Table 6).
     #[command(name = "corl2017-sam")]
     Corl2017Sam(RunArgs),
+    /// Two drivers' results, or two repetitions of one, episode by
+    /// episode: pairs passed by both, by one only, by neither, and
+    /// McNemar's exact test.
+    Compare(compare::CompareArgs),
     /// Tables of every driver under a results directory, with the paper's numbers.
     Report {
         /// The results directory (`results/`).
@@ -153,6 +159,7 @@ fn main() -> Result<()> {
         Cmd::TrafficSchool(a) => run_suite("nocrash", a, "traffic-school"),
         Cmd::Corl2017(a) => run_suite("corl2017", a, "corl2017"),
         Cmd::Corl2017Sam(a) => run_suite("corl2017-sam", a, "corl2017-sam"),
+        Cmd::Compare(a) => compare::run(&a),
         Cmd::Report { dir, out } => write_report(&dir, out.as_deref()),
     }
 }

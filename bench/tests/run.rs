@@ -4,6 +4,7 @@
 
 use bench::driver_spec::DriverSpec;
 use bench::judge::{Counts, End};
+use bench::pairs::{self, Side};
 use bench::record::{self, EpisodeKey, EpisodeRecord, EpisodeSpec, Results};
 use bench::runner::{self, Filter, Run};
 use bench::suite::Suite;
@@ -168,6 +169,86 @@ fn table_numbers_on_a_hand_made_results_file() {
     let km = table::km_per_infraction(&recs);
     let red_row = km.iter().find(|r| r.0 == "red light").unwrap();
     assert!((red_row.1 - 1.0).abs() < 1e-9 && red_row.2 == 1);
+}
+
+#[test]
+fn pairs_count_episodes_by_outcome_and_match_repetitions_when_asked() {
+    let suite = Suite::named("nocrash").unwrap();
+    let none = Counts::default();
+    let red = Counts {
+        red_lights: 1,
+        ..Default::default()
+    };
+    // A: poses 0-3 of Training/Empty, rep 0: pass, pass (red), fail, fail.
+    let a = vec![
+        rec("Training", "Empty", 0, 0, true, none),
+        rec("Training", "Empty", 0, 1, true, red),
+        rec("Training", "Empty", 0, 2, false, none),
+        rec("Training", "Empty", 0, 3, false, none),
+        rec("New town", "Dense", 0, 0, true, none),
+    ];
+    // B: the same keys (but pose 3 missing): pass, fail, pass; and rep 1.
+    let b = vec![
+        rec("Training", "Empty", 0, 0, true, none),
+        rec("Training", "Empty", 0, 1, false, none),
+        rec("Training", "Empty", 0, 2, true, none),
+        rec("New town", "Dense", 0, 0, false, none),
+        rec("Training", "Empty", 1, 3, true, none),
+    ];
+    let all = |r| Side {
+        records: r,
+        rep: None,
+    };
+    let p = pairs::pair(&suite, Score::NoCrash, &[], all(&a), all(&b));
+    let t = p.total;
+    assert_eq!((t.both, t.only_a, t.only_b, t.neither), (1, 2, 1, 0));
+    assert_eq!((p.unmatched_a, p.unmatched_b), (1, 1));
+    // Routes (Town01 pose 0..2, all rec()'s): pose 1 leans A, pose 2 B,
+    // pose 0 (both pass in Training, only A in New town) leans A.
+    let r = p.routes;
+    assert_eq!((r.a_ahead, r.b_ahead, r.even), (2, 1, 0));
+    // Columns in the suite's order: Training before New town.
+    assert_eq!(p.columns.len(), 2);
+    assert_eq!(p.columns[0].0, ("Training".into(), "Empty".into()));
+    assert_eq!(p.columns[1].1.only_a, 1);
+    // Traffic-light fails A's red crossing: pose 1 then passes neither.
+    let tl = pairs::pair(&suite, Score::TrafficLight, &["Empty"], all(&a), all(&b));
+    let t = tl.total;
+    assert_eq!((t.both, t.only_a, t.only_b, t.neither), (1, 0, 1, 1));
+    // Rep 0 of A against rep 1 of B: matched on everything but the rep.
+    let reps = pairs::pair(
+        &suite,
+        Score::NoCrash,
+        &[],
+        Side {
+            records: &a,
+            rep: Some(0),
+        },
+        Side {
+            records: &b,
+            rep: Some(1),
+        },
+    );
+    assert_eq!(reps.total.pairs(), 1);
+    assert_eq!(reps.total.only_b, 1);
+    // A repetition on one side only holds for both: rep 0 of each.
+    let one = pairs::pair(
+        &suite,
+        Score::NoCrash,
+        &[],
+        Side {
+            records: &a,
+            rep: Some(0),
+        },
+        all(&b),
+    );
+    assert_eq!(one.total, p.total);
+    let md = p.markdown("a", "b");
+    assert!(
+        md.contains("| Training | Empty | 3 | 1 | 1 | 1 | 0 |"),
+        "{md}"
+    );
+    assert!(md.contains("no partner"), "{md}");
 }
 
 #[test]

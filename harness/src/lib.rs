@@ -20,6 +20,8 @@
 //! - [`record`]: `episodes.jsonl`, appended per episode, resumable.
 //! - [`identity`]: which driver wrote a results folder, so that a resumed
 //!   run never mixes two drivers' episodes under one name.
+//! - [`pairs`]: two drivers, or two repetitions of one, compared
+//!   episode by episode (McNemar's exact test).
 //! - [`shard`]: shard I of N of a run, for clusters; the tables read
 //!   every shard's file.
 //! - [`table`]: success tables `mean ± std` over repetitions, km per
@@ -36,6 +38,7 @@ pub mod identity;
 /// here, where the benchmarks' code names it.
 pub use sim::judge;
 pub mod lockstep;
+pub mod pairs;
 pub mod published;
 pub mod record;
 pub mod report;
