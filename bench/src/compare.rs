@@ -41,10 +41,12 @@ pub struct CompareArgs {
 pub fn run(args: &CompareArgs) -> Result<()> {
     let suite = Suite::named(&args.suite)?;
     let (a, b) = (records(&args.a)?, records(&args.b)?);
-    let scores = if args.score.is_empty() {
+    let scores = if !args.score.is_empty() {
+        args.score.clone()
+    } else if args.suite == "nocrash" {
         vec![Score::NoCrash, Score::TrafficLight, Score::TrafficSchool]
     } else {
-        args.score.clone()
+        vec![Score::Success]
     };
     let name = |p: &Path, rep: Option<u32>| {
         let base = p.file_name().map_or_else(
@@ -56,6 +58,7 @@ pub fn run(args: &CompareArgs) -> Result<()> {
     let (na, nb) = (name(&args.a, args.rep_a), name(&args.b, args.rep_b));
     let mut md = String::new();
     for score in scores {
+        // Traffic-light is judged on NoCrash's Empty task alone, as its tables.
         let tasks: &[&str] = if score == Score::TrafficLight {
             &["Empty"]
         } else {
@@ -70,19 +73,24 @@ pub fn run(args: &CompareArgs) -> Result<()> {
             side(&b, args.rep_b),
         );
         if p.total.pairs() == 0 {
-            bail!(
-                "{} and {}: no episode of one has a partner in the other (same condition, traffic, weather, route{})",
-                args.a.display(),
-                args.b.display(),
-                if args.rep_a.is_some() || args.rep_b.is_some() {
-                    ""
-                } else {
-                    " and repetition"
-                }
-            );
+            eprintln!("{}: no pairs", score.title());
+            continue;
         }
         md += &p.markdown(&na, &nb);
         md += "\n";
+    }
+    if md.is_empty() {
+        bail!(
+            "{} and {}: no episode of one has a partner in the other (same condition, traffic, weather, route{} in suite {})",
+            args.a.display(),
+            args.b.display(),
+            if args.rep_a.is_some() {
+                ""
+            } else {
+                ", repetition and traffic seed"
+            },
+            args.suite
+        );
     }
     if let Some(o) = &args.out {
         sim::fsutil::write_atomic(o, md.as_bytes())

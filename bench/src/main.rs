@@ -48,8 +48,8 @@ enum Cmd {
     #[command(name = "corl2017-sam")]
     Corl2017Sam(RunArgs),
     /// Two drivers' results, or two repetitions of one, episode by
-    /// episode: pairs passed by both, by one only, by neither, and
-    /// McNemar's exact test.
+    /// episode: pairs passed by both, by one only, by neither, McNemar's
+    /// exact test, and a sign test over the routes.
     Compare(compare::CompareArgs),
     /// Tables of every driver under a results directory, with the paper's numbers.
     Report {

@@ -171,6 +171,16 @@ fn table_numbers_on_a_hand_made_results_file() {
     assert!((red_row.1 - 1.0).abs() < 1e-9 && red_row.2 == 1);
 }
 
+/// `r` on a route of its own: the town of its condition, and a start and
+/// goal from its pose (`rec` gives every record the same).
+fn routed(mut r: EpisodeRecord) -> EpisodeRecord {
+    let new_town = r.spec.key.condition.starts_with("New town");
+    r.spec.town = if new_town { "Town02" } else { "Town01" }.into();
+    r.spec.start = 2 * r.spec.key.pose;
+    r.spec.goal = 2 * r.spec.key.pose + 1;
+    r
+}
+
 #[test]
 fn pairs_count_episodes_by_outcome_and_match_repetitions_when_asked() {
     let suite = Suite::named("nocrash").unwrap();
@@ -179,42 +189,65 @@ fn pairs_count_episodes_by_outcome_and_match_repetitions_when_asked() {
         red_lights: 1,
         ..Default::default()
     };
-    // A: poses 0-3 of Training/Empty, rep 0: pass, pass (red), fail, fail.
-    let a = vec![
+    let weather = |w, mut r: EpisodeRecord| {
+        r.spec.key.weather = w;
+        r
+    };
+    // A: Training/Empty poses 0-3, rep 0: pass, pass (red), fail, fail;
+    // New weather/Empty pose 1 fails; New town/Dense pose 0 passes.
+    let a: Vec<EpisodeRecord> = [
         rec("Training", "Empty", 0, 0, true, none),
         rec("Training", "Empty", 0, 1, true, red),
         rec("Training", "Empty", 0, 2, false, none),
         rec("Training", "Empty", 0, 3, false, none),
+        weather(10, rec("New weather", "Empty", 0, 1, false, none)),
         rec("New town", "Dense", 0, 0, true, none),
-    ];
-    // B: the same keys (but pose 3 missing): pass, fail, pass; and rep 1.
-    let b = vec![
+    ]
+    .into_iter()
+    .map(routed)
+    .collect();
+    // B: the same keys but Training pose 3: pass, fail, pass, pass, fail;
+    // pose 3 in rep 1 only, and pose 2 once more in another weather.
+    let mut b: Vec<EpisodeRecord> = [
         rec("Training", "Empty", 0, 0, true, none),
         rec("Training", "Empty", 0, 1, false, none),
         rec("Training", "Empty", 0, 2, true, none),
+        weather(10, rec("New weather", "Empty", 0, 1, true, none)),
         rec("New town", "Dense", 0, 0, false, none),
         rec("Training", "Empty", 1, 3, true, none),
-    ];
-    let all = |r| Side {
-        records: r,
-        rep: None,
-    };
+        weather(3, rec("Training", "Empty", 0, 2, true, none)),
+    ]
+    .into_iter()
+    .map(routed)
+    .collect();
+    fn all(records: &[EpisodeRecord]) -> Side<'_> {
+        Side { records, rep: None }
+    }
     let p = pairs::pair(&suite, Score::NoCrash, &[], all(&a), all(&b));
     let t = p.total;
-    assert_eq!((t.both, t.only_a, t.only_b, t.neither), (1, 2, 1, 0));
-    assert_eq!((p.unmatched_a, p.unmatched_b), (1, 1));
-    // Routes (Town01 pose 0..2, all rec()'s): pose 1 leans A, pose 2 B,
-    // pose 0 (both pass in Training, only A in New town) leans A.
+    assert_eq!((t.both, t.only_a, t.only_b, t.neither), (1, 2, 2, 0));
+    assert_eq!((p.unmatched_a, p.unmatched_b, p.other_seed), (1, 2, 0));
+    assert!(p.total.ln_p_value().abs() < 1e-12, "an even split: p = 1");
+    // Routes: Town01 pose 0 even (both pass), pose 1 even (A ahead in
+    // Training, B in New weather: they cancel), pose 2 leans B, Town02
+    // pose 0 leans A.
     let r = p.routes;
-    assert_eq!((r.a_ahead, r.b_ahead, r.even), (2, 1, 0));
-    // Columns in the suite's order: Training before New town.
-    assert_eq!(p.columns.len(), 2);
-    assert_eq!(p.columns[0].0, ("Training".into(), "Empty".into()));
-    assert_eq!(p.columns[1].1.only_a, 1);
-    // Traffic-light fails A's red crossing: pose 1 then passes neither.
+    assert_eq!((r.a_ahead, r.b_ahead, r.even), (1, 1, 2));
+    // Columns in the suite's order.
+    let names: Vec<&str> = p.columns.iter().map(|c| c.0.0.as_str()).collect();
+    assert_eq!(names, ["Training", "New weather", "New town"]);
+    assert_eq!(p.columns[2].1.only_a, 1);
+    // Traffic-light fails A's red crossing (pose 1 then passes neither),
+    // and keeps the Empty task alone.
     let tl = pairs::pair(&suite, Score::TrafficLight, &["Empty"], all(&a), all(&b));
     let t = tl.total;
-    assert_eq!((t.both, t.only_a, t.only_b, t.neither), (1, 0, 1, 1));
+    assert_eq!((t.both, t.only_a, t.only_b, t.neither), (1, 0, 2, 1));
+    // Runs with other traffic seeds do not pair.
+    b[0].spec.seed = 7;
+    let seeds = pairs::pair(&suite, Score::NoCrash, &[], all(&a), all(&b));
+    assert_eq!((seeds.total.pairs(), seeds.other_seed), (4, 1));
+    assert!(seeds.markdown("a", "b").contains("not the traffic seed"));
+    b[0].spec.seed = 0;
     // Rep 0 of A against rep 1 of B: matched on everything but the rep.
     let reps = pairs::pair(
         &suite,
