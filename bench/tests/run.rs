@@ -223,6 +223,12 @@ fn pairs_count_episodes_by_outcome_and_match_repetitions_when_asked() {
     fn all(records: &[EpisodeRecord]) -> Side<'_> {
         Side { records, rep: None }
     }
+    fn rep(records: &[EpisodeRecord], rep: u32) -> Side<'_> {
+        Side {
+            records,
+            rep: Some(rep),
+        }
+    }
     let p = pairs::pair(&suite, Score::NoCrash, &[], all(&a), all(&b));
     let t = p.total;
     assert_eq!((t.both, t.only_a, t.only_b, t.neither), (1, 2, 2, 0));
@@ -249,32 +255,11 @@ fn pairs_count_episodes_by_outcome_and_match_repetitions_when_asked() {
     assert!(seeds.markdown("a", "b").contains("not the traffic seed"));
     b[0].spec.seed = 0;
     // Rep 0 of A against rep 1 of B: matched on everything but the rep.
-    let reps = pairs::pair(
-        &suite,
-        Score::NoCrash,
-        &[],
-        Side {
-            records: &a,
-            rep: Some(0),
-        },
-        Side {
-            records: &b,
-            rep: Some(1),
-        },
-    );
+    let reps = pairs::pair(&suite, Score::NoCrash, &[], rep(&a, 0), rep(&b, 1));
     assert_eq!(reps.total.pairs(), 1);
     assert_eq!(reps.total.only_b, 1);
     // A repetition on one side only holds for both: rep 0 of each.
-    let one = pairs::pair(
-        &suite,
-        Score::NoCrash,
-        &[],
-        Side {
-            records: &a,
-            rep: Some(0),
-        },
-        all(&b),
-    );
+    let one = pairs::pair(&suite, Score::NoCrash, &[], rep(&a, 0), all(&b));
     assert_eq!(one.total, p.total);
     let md = p.markdown("a", "b");
     assert!(
