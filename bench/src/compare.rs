@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 use bench::pairs::{self, Side};
 use bench::record::EpisodeRecord;
+use bench::report;
 use bench::shard;
 use bench::suite::Suite;
 use bench::table::Score;
@@ -41,12 +42,10 @@ pub struct CompareArgs {
 pub fn run(args: &CompareArgs) -> Result<()> {
     let suite = Suite::named(&args.suite)?;
     let (a, b) = (records(&args.a)?, records(&args.b)?);
-    let scores = if !args.score.is_empty() {
-        args.score.clone()
-    } else if args.suite == "nocrash" {
-        vec![Score::NoCrash, Score::TrafficLight, Score::TrafficSchool]
+    let scores = if args.score.is_empty() {
+        report::suite_scores(&args.suite)
     } else {
-        vec![Score::Success]
+        args.score.clone()
     };
     let name = |p: &Path, rep: Option<u32>| {
         let base = p.file_name().map_or_else(
@@ -58,17 +57,11 @@ pub fn run(args: &CompareArgs) -> Result<()> {
     let (na, nb) = (name(&args.a, args.rep_a), name(&args.b, args.rep_b));
     let mut md = String::new();
     for score in scores {
-        // Traffic-light is judged on NoCrash's Empty task alone, as its tables.
-        let tasks: &[&str] = if score == Score::TrafficLight {
-            &["Empty"]
-        } else {
-            &[]
-        };
         let side = |records, rep| Side { records, rep };
         let p = pairs::pair(
             &suite,
             score,
-            tasks,
+            score.tasks(),
             side(&a, args.rep_a),
             side(&b, args.rep_b),
         );

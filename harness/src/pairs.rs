@@ -231,7 +231,7 @@ pub fn pair(suite: &Suite, score: Score, tasks: &[&str], a: Side, b: Side) -> Pa
     let (a, b) = (
         Side { rep, ..a },
         Side {
-            rep: b.rep.or(rep),
+            rep: b.rep.or(a.rep),
             ..b
         },
     );

@@ -31,10 +31,20 @@ pub enum ReportError {
 /// The scores each benchmark command tables, and the tasks they keep.
 pub fn scores_of(command: &str) -> (&'static [Score], &'static [&'static str]) {
     match command {
-        "traffic-light" => (&[Score::TrafficLight], &["Empty"]),
+        "traffic-light" => (&[Score::TrafficLight], Score::TrafficLight.tasks()),
         "traffic-school" => (&[Score::TrafficSchool, Score::NoCrash], &[]),
         "corl2017" | "corl2017-sam" => (&[Score::Success], &[]),
         _ => (&[Score::NoCrash], &[]),
+    }
+}
+
+/// The scores a suite's episodes are judged by: NoCrash's three, or
+/// arrival alone (the CoRL suites, where collisions do not end episodes).
+pub fn suite_scores(suite: &str) -> Vec<Score> {
+    if suite == "nocrash" {
+        vec![Score::NoCrash, Score::TrafficLight, Score::TrafficSchool]
+    } else {
+        vec![Score::Success]
     }
 }
 
@@ -145,14 +155,7 @@ pub fn report(dir: &Path) -> Result<String, ReportError> {
     let mut md = String::from("# Benchmark report\n\n");
     let published = published::tables();
     let mut any = false;
-    for (name, scores) in [
-        (
-            "nocrash",
-            vec![Score::NoCrash, Score::TrafficLight, Score::TrafficSchool],
-        ),
-        ("corl2017", vec![Score::Success]),
-        ("corl2017-sam", vec![Score::Success]),
-    ] {
+    for name in ["nocrash", "corl2017", "corl2017-sam"] {
         let runs = runs_of(&dir.join(name))?;
         if runs.is_empty() {
             continue;
@@ -160,17 +163,17 @@ pub fn report(dir: &Path) -> Result<String, ReportError> {
         any = true;
         let suite = Suite::named(name)?;
         md += &format!("## {}\n\n", suite.name);
-        for score in scores {
-            let (tasks, extra): (&[&str], Vec<(String, Vec<String>)>) = match score {
-                Score::NoCrash => (&[], published::rows(&published.nocrash)),
-                Score::TrafficLight => (&["Empty"], published::rows(&published.traffic_light)),
-                Score::TrafficSchool => (&[], published::rows(&published.traffic_school)),
+        for score in suite_scores(name) {
+            let extra = match score {
+                Score::NoCrash => published::rows(&published.nocrash),
+                Score::TrafficLight => published::rows(&published.traffic_light),
+                Score::TrafficSchool => published::rows(&published.traffic_school),
                 Score::Success if name == "corl2017-sam" => {
-                    (&[], published::rows(&published.corl2017_sam))
+                    published::rows(&published.corl2017_sam)
                 }
-                Score::Success => (&[], vec![]),
+                Score::Success => vec![],
             };
-            md += &table::table(&suite, score, tasks, &runs).markdown(&extra);
+            md += &table::table(&suite, score, score.tasks(), &runs).markdown(&extra);
             md += "\n";
         }
         if name == "nocrash" {

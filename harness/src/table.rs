@@ -37,6 +37,15 @@ impl Score {
         }
     }
 
+    /// The traffic tasks its tables keep (all of the suite's when empty):
+    /// Traffic-light judges NoCrash's Empty task alone.
+    pub fn tasks(self) -> &'static [&'static str] {
+        match self {
+            Score::TrafficLight => &["Empty"],
+            _ => &[],
+        }
+    }
+
     /// Title of its table.
     pub fn title(self) -> &'static str {
         match self {
