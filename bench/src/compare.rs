@@ -1,14 +1,10 @@
 //! `bench compare A B`: two drivers' results, or two repetitions of one,
-//! episode by episode ([`bench::pairs`]), for each score.
+//! episode by episode ([`bench::comparison`], over [`bench::pairs`]).
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
-use anyhow::{Context, Result, bail};
-use bench::pairs::{self, Side};
-use bench::record::EpisodeRecord;
-use bench::report;
-use bench::shard;
-use bench::suite::Suite;
+use anyhow::{Context, Result};
+use bench::comparison::{self, Request};
 use bench::table::Score;
 use clap::Args;
 
@@ -40,67 +36,21 @@ pub struct CompareArgs {
 
 /// Prints (and writes, with `--out`) the paired tables.
 pub fn run(args: &CompareArgs) -> Result<()> {
-    let suite = Suite::named(&args.suite)?;
-    let (a, b) = (records(&args.a)?, records(&args.b)?);
-    let scores = if args.score.is_empty() {
-        report::suite_scores(&args.suite)
-    } else {
-        args.score.clone()
-    };
-    let name = |p: &Path, rep: Option<u32>| {
-        let base = p.file_name().map_or_else(
-            || p.display().to_string(),
-            |n| n.to_string_lossy().into_owned(),
-        );
-        rep.map_or(base.clone(), |r| format!("{base} (rep {r})"))
-    };
-    let (na, nb) = (name(&args.a, args.rep_a), name(&args.b, args.rep_b));
-    let mut md = String::new();
-    for score in scores {
-        let side = |records, rep| Side { records, rep };
-        let p = pairs::pair(
-            &suite,
-            score,
-            score.tasks(),
-            side(&a, args.rep_a),
-            side(&b, args.rep_b),
-        );
-        if p.total.pairs() == 0 {
-            eprintln!("{}: no pairs", score.title());
-            continue;
-        }
-        md += &p.markdown(&na, &nb);
-        md += "\n";
+    let c = comparison::compare(&Request {
+        a: &args.a,
+        b: &args.b,
+        reps: args.rep_a.zip(args.rep_b),
+        scores: &args.score,
+        suite: &args.suite,
+    })?;
+    for score in &c.without_pairs {
+        eprintln!("{}: no pairs", score.title());
     }
-    if md.is_empty() {
-        bail!(
-            "{} and {}: no episode of one has a partner in the other (same condition, traffic, weather, route{} in suite {})",
-            args.a.display(),
-            args.b.display(),
-            if args.rep_a.is_some() {
-                ""
-            } else {
-                ", repetition and traffic seed"
-            },
-            args.suite
-        );
-    }
+    let md = c.markdown();
     if let Some(o) = &args.out {
         sim::fsutil::write_atomic(o, md.as_bytes())
             .with_context(|| format!("writing {}", o.display()))?;
     }
     println!("{md}");
     Ok(())
-}
-
-/// A driver folder's records; an error naming it when it has none.
-fn records(dir: &Path) -> Result<Vec<EpisodeRecord>> {
-    let recs = shard::read_all(dir)?;
-    if recs.is_empty() {
-        bail!(
-            "{}: no episodes.jsonl with records (a driver's folder under results/<suite>/)",
-            dir.display()
-        );
-    }
-    Ok(recs)
 }

@@ -269,6 +269,82 @@ fn pairs_count_episodes_by_outcome_and_match_repetitions_when_asked() {
     assert!(md.contains("no partner"), "{md}");
 }
 
+/// Two results folders, compared as `bench compare` and
+/// `samdrive.bench.compare` do: each score with pairs, the sides named by
+/// their folders, and errors naming the folder that cannot be compared.
+#[test]
+fn folders_compare_under_each_score_and_name_what_cannot_be_compared() {
+    use bench::comparison::{self, CompareError, Request};
+    let tmp = tempfile::tempdir().unwrap();
+    let write = |name: &str, recs: &[EpisodeRecord]| {
+        let dir = tmp.path().join(name);
+        let out = Results::open(&dir.join("episodes.jsonl")).unwrap();
+        for r in recs {
+            out.append(r).unwrap();
+        }
+        dir
+    };
+    let none = Counts::default();
+    let red = Counts {
+        red_lights: 1,
+        ..Default::default()
+    };
+    let a = write(
+        "a",
+        &[
+            rec("Training", "Empty", 0, 0, true, red),
+            rec("Training", "Dense", 0, 0, true, none),
+            rec("Training", "Empty", 1, 0, true, none),
+        ],
+    );
+    let b = write(
+        "b",
+        &[
+            rec("Training", "Empty", 0, 0, false, none),
+            rec("Training", "Dense", 0, 0, true, none),
+        ],
+    );
+    let req = |a, b, reps, scores| Request {
+        a,
+        b,
+        reps,
+        scores,
+        suite: "nocrash",
+    };
+    let c = comparison::compare(&req(&a, &b, None, &[])).unwrap();
+    let scores: Vec<Score> = c.pairings.iter().map(|p| p.score).collect();
+    assert_eq!(
+        scores,
+        [Score::NoCrash, Score::TrafficLight, Score::TrafficSchool]
+    );
+    assert_eq!((c.a.as_str(), c.b.as_str()), ("a", "b"));
+    let nc = c.pairings[0].total;
+    assert_eq!((nc.both, nc.only_a, nc.pairs()), (1, 1, 2));
+    // Traffic-light: Empty alone, where A ran the red light.
+    let tl = c.pairings[1].total;
+    assert_eq!((tl.pairs(), tl.neither), (1, 1));
+    assert!(c.markdown().contains("A = a, B = b"));
+    // Rep 1 of A against rep 0 of B: named, and paired on the route.
+    let r = comparison::compare(&req(&a, &b, Some((1, 0)), &[Score::NoCrash])).unwrap();
+    assert_eq!(r.a, "a (rep 1)");
+    assert_eq!(r.pairings[0].total.only_a, 1);
+    // A repetition B lacks: nothing pairs, and the error says so.
+    let e = comparison::compare(&req(&a, &b, Some((0, 1)), &[])).unwrap_err();
+    assert!(matches!(e, CompareError::NoPairs { .. }), "{e}");
+    assert!(
+        e.to_string().contains("no episode of one has a partner"),
+        "{e}"
+    );
+    // An empty folder is named.
+    let empty = tmp.path().join("empty");
+    std::fs::create_dir_all(&empty).unwrap();
+    let e = comparison::compare(&req(&a, &empty, None, &[])).unwrap_err();
+    assert!(
+        e.to_string().starts_with(&format!("{}:", empty.display())),
+        "{e}"
+    );
+}
+
 #[test]
 fn the_mean_column_averages_cells_per_repetition() {
     let mut suite = Suite::named("nocrash").unwrap();

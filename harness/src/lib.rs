@@ -22,6 +22,8 @@
 //!   run never mixes two drivers' episodes under one name.
 //! - [`pairs`]: two drivers, or two repetitions of one, compared
 //!   episode by episode (McNemar's exact test).
+//! - [`comparison`]: two results folders read and paired under a suite's
+//!   scores (`bench compare`, `samdrive.bench.compare`).
 //! - [`shard`]: shard I of N of a run, for clusters; the tables read
 //!   every shard's file.
 //! - [`table`]: success tables `mean ± std` over repetitions, km per
@@ -32,6 +34,7 @@
 //! - [`tape`]: what a video keeps of an episode as it runs.
 //! - [`video`]: bird's-eye and camera GIFs of chosen episodes.
 
+pub mod comparison;
 pub mod episode;
 pub mod identity;
 /// The judge lives in `sim` (one verdict for every runner); re-exported

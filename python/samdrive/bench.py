@@ -5,7 +5,7 @@ networks (episodes side by side in lockstep, worlds and cameras on Rust
 threads), judged by the same rules, and filed in the same place and
 format — ``results/<suite>/<name>/episodes.jsonl`` with the tables beside
 it — so ``bench report`` shows it next to the expert, SAM and the paper's
-numbers. A run that is stopped (Ctrl-C, a policy that raises) keeps every
+numbers, and ``compare`` pairs it with another driver episode by episode. A run that is stopped (Ctrl-C, a policy that raises) keeps every
 finished episode; running it again resumes.
 
 Two kinds of policy:
@@ -154,3 +154,35 @@ def report(results="results"):
     """The tables of every driver under ``results`` beside the paper's
     numbers, as markdown (what ``bench report`` prints)."""
     return _native.report(str(results))
+
+
+def compare(a, b, *, reps=None, scores=None, suite="nocrash"):
+    """Two drivers' results folders (``results/<suite>/<name>``) compared
+    episode by episode, as ``bench compare A B`` does: episodes with the
+    same route, weather, traffic task, repetition and traffic seed are
+    paired, and for each score the pairs are counted by who passed them,
+    with McNemar's exact two-sided p and a sign test over routes (a route's
+    episodes in other weathers and traffic are not independent, so this is
+    the stricter test).
+
+    ``reps=(i, j)`` compares repetition ``i`` of ``a`` with repetition
+    ``j`` of ``b`` (0-based; ``a`` and ``b`` may be one folder: two
+    repetitions of one driver differ only in the traffic). ``scores`` is a
+    list (or comma-separated string) of ``no-crash``, ``traffic-light``,
+    ``traffic-school``, ``success`` (default: the suite's own).
+
+    Returns a dict: ``a``, ``b`` (the sides' names), ``scores`` (one dict
+    per score with pairs: ``score``, ``title``, ``columns`` and ``total``
+    with ``pairs``, ``both``, ``only_a``, ``only_b``, ``neither``, ``p``
+    and ``ln_p``, its natural logarithm, finite where ``p`` underflows;
+    ``routes`` with ``a_ahead``, ``b_ahead``, ``even``, ``p``, ``ln_p``;
+    ``unmatched_a``, ``unmatched_b``, ``other_seed``), ``without_pairs``
+    and ``tables`` (the markdown ``bench compare`` prints). Raises
+    ``ValueError`` naming the folder when one has no records or nothing
+    pairs.
+    """
+    if reps is not None:
+        if len(reps) != 2:
+            raise ValueError(f"reps: a pair (repetition of a, repetition of b), not {reps!r}")
+        reps = (int(reps[0]), int(reps[1]))
+    return dict(_native.compare(str(a), str(b), reps, _names(scores), str(suite)))

@@ -12,12 +12,15 @@
 //!   vectorised environment.
 //! - [`bench::run_suite`]: a benchmark suite driven by a Python policy,
 //!   through `bench`'s own runner, judge, results files and tables.
+//! - [`compare::compare`]: two results folders episode by episode
+//!   (`bench compare`).
 //!
 //! Images cross as `bytes` (row-major, 88 × 200 × 3 and 88 × 200); the
 //! Python layer makes numpy arrays of them without a copy. Every failure
 //! is a Python exception naming what was wrong, never a crash.
 
 mod bench;
+mod compare;
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -502,5 +505,6 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(bench::run_suite, m)?)?;
     m.add_function(wrap_pyfunction!(bench::report_all, m)?)?;
     m.add_function(wrap_pyfunction!(bench::records, m)?)?;
+    m.add_function(wrap_pyfunction!(compare::compare, m)?)?;
     Ok(())
 }

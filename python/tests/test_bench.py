@@ -132,3 +132,30 @@ def test_corl2017_as_sam_ran_it(tmp_path):
     for x in recs:
         assert x["timeout_s"] == pytest.approx(x["route_m"] / 1000 * 720 + 10)
         assert x["success"], x
+
+
+def test_two_drivers_compare_episode_by_episode(tmp_path):
+    samdrive.bench.run(expert, name="expert", results=tmp_path, privileged=True, **SMALL)
+    samdrive.bench.run(lambda o: [0.0, 0.0, 1.0], name="parked", results=tmp_path, **SMALL)
+    a, b = tmp_path / "nocrash" / "expert", tmp_path / "nocrash" / "parked"
+    c = samdrive.bench.compare(a, b, scores="no-crash,traffic-school")
+    assert (c["a"], c["b"]) == ("expert", "parked")
+    assert [s["score"] for s in c["scores"]] == ["no-crash", "traffic-school"]
+    t = c["scores"][0]["total"]
+    assert (t["pairs"], t["both"], t["only_a"], t["only_b"], t["neither"]) == (4, 0, 4, 0, 0)
+    # McNemar: 4 of 4 one-sided pairs to A, two-sided 2 / 2^4.
+    assert t["p"] == pytest.approx(0.125) and t["ln_p"] == pytest.approx(np.log(0.125))
+    [col] = c["scores"][0]["columns"]
+    assert (col["condition"], col["traffic"], col["pairs"]) == ("Training", "Empty", 4)
+    routes = c["scores"][0]["routes"]
+    assert (routes["a_ahead"], routes["b_ahead"], routes["even"]) == (1, 0, 0)
+    assert "A = expert, B = parked" in c["tables"]
+    # One driver's repetition with itself: every pair passed by both.
+    same = samdrive.bench.compare(a, a, reps=(0, 0), scores=["no-crash"])
+    assert same["a"] == "expert (rep 0)" and same["scores"][0]["total"]["both"] == 4
+    with pytest.raises(ValueError, match='score "nocrash": one of no-crash'):
+        samdrive.bench.compare(a, b, scores="nocrash")
+    with pytest.raises(ValueError, match="no episode of one has a partner"):
+        samdrive.bench.compare(a, b, reps=(0, 1))
+    with pytest.raises(ValueError, match="no episodes.jsonl"):
+        samdrive.bench.compare(a, tmp_path / "nowhere")
