@@ -32,6 +32,10 @@ pub struct CompareArgs {
     /// Markdown file to write (also printed).
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Folder for each score's map of who is ahead on which route
+    /// (`<score>-<town>.png`).
+    #[arg(long)]
+    maps: Option<PathBuf>,
 }
 
 /// Prints (and writes, with `--out`) the paired tables.
@@ -52,5 +56,10 @@ pub fn run(args: &CompareArgs) -> Result<()> {
             .with_context(|| format!("writing {}", o.display()))?;
     }
     println!("{md}");
+    if let Some(dir) = &args.maps {
+        for path in c.write_maps(dir)? {
+            eprintln!("map: {}", path.display());
+        }
+    }
     Ok(())
 }

@@ -345,6 +345,93 @@ fn folders_compare_under_each_score_and_name_what_cannot_be_compared() {
     );
 }
 
+/// `bench compare --maps`: one map per score and town, in score then town
+/// order, the routes drawn in the colour of the side ahead on them and
+/// nothing in the other side's colour below the legend when that side
+/// leads nowhere; a route that cannot be drawn is named and writes
+/// nothing.
+#[test]
+fn lead_maps_colour_each_route_by_the_side_ahead() {
+    use bench::comparison::{self, CompareError, Request};
+    use bench::lead_map::{A_AHEAD, B_AHEAD, HEADER_PX};
+    let tmp = tempfile::tempdir().unwrap();
+    let in_town02 = |mut r: EpisodeRecord| {
+        r.spec.key.condition = "New town".into();
+        r.spec.town = "Town02".into();
+        r
+    };
+    let write = |name: &str, recs: Vec<EpisodeRecord>| {
+        let dir = tmp.path().join(name);
+        let out = Results::open(&dir.join("episodes.jsonl")).unwrap();
+        for r in &recs {
+            out.append(r).unwrap();
+        }
+        dir
+    };
+    let episodes = |success: bool| {
+        let r = rec("Training", "Empty", 0, 0, success, Counts::default());
+        vec![r.clone(), in_town02(r)]
+    };
+    let (good, bad) = (write("good", episodes(true)), write("bad", episodes(false)));
+    let req = |a, b| Request {
+        a,
+        b,
+        reps: None,
+        scores: &[Score::NoCrash, Score::TrafficSchool],
+        suite: "nocrash",
+    };
+    // Pixels of `color` below the town's name and the legend.
+    let count = |path: &std::path::Path, color: [u8; 3]| {
+        let img = image::open(path).unwrap().to_rgb8();
+        img.enumerate_pixels()
+            .filter(|(_, y, p)| *y >= HEADER_PX && p.0 == color)
+            .count()
+    };
+    for (a, b, ahead, behind) in [
+        (&good, &bad, A_AHEAD, B_AHEAD),
+        (&bad, &good, B_AHEAD, A_AHEAD),
+    ] {
+        let c = comparison::compare(&req(a, b)).unwrap();
+        let lead = &c.pairings[0].route_leads;
+        assert_eq!(lead.len(), 2);
+        assert_eq!(lead[0].lead(), if ahead == A_AHEAD { 1 } else { -1 });
+        let dir = tmp.path().join(format!("maps-{}", c.a));
+        let written = c.write_maps(&dir).unwrap();
+        let names = [
+            "no-crash-Town01",
+            "no-crash-Town02",
+            "traffic-school-Town01",
+            "traffic-school-Town02",
+        ];
+        assert_eq!(written, names.map(|n| dir.join(format!("{n}.png"))));
+        for path in &written {
+            let (on, off) = (count(path, ahead), count(path, behind));
+            assert!(
+                on > 100,
+                "{}: {on} pixels of the leader's colour",
+                path.display()
+            );
+            assert_eq!(
+                off,
+                0,
+                "{}: pixels of the other side's colour",
+                path.display()
+            );
+        }
+    }
+    // A goal the town does not have (routes are drawn from A's records):
+    // named, and no map written.
+    let mut lost = episodes(false);
+    lost[1].spec.goal = 100_000;
+    let lost = write("lost", lost);
+    let c = comparison::compare(&req(&lost, &good)).unwrap();
+    let dir = tmp.path().join("maps-lost");
+    let e = c.write_maps(&dir).unwrap_err();
+    assert!(matches!(e, CompareError::Map(_)), "{e}");
+    assert!(e.to_string().contains("to 100000"), "{e}");
+    assert!(!dir.exists());
+}
+
 #[test]
 fn the_mean_column_averages_cells_per_repetition() {
     let mut suite = Suite::named("nocrash").unwrap();

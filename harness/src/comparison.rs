@@ -4,6 +4,7 @@
 
 use std::path::{Path, PathBuf};
 
+use crate::lead_map::{self, LeadMapError};
 use crate::pairs::{self, Pairing, Side};
 use crate::record::{EpisodeRecord, RecordError};
 use crate::report;
@@ -24,19 +25,36 @@ pub enum CompareError {
     #[error("{0}: no episodes.jsonl with records (a driver's folder under results/<suite>/)")]
     NoRecords(PathBuf),
     /// No episode of one side has a partner in the other.
-    #[error(
-        "{a} and {b}: no episode of one has a partner in the other (same condition, traffic, weather, route{seed} in suite {suite})"
-    )]
+    #[error("{}", no_pairs(.a, .b, *.reps, .suite))]
     NoPairs {
         /// The first folder.
         a: PathBuf,
         /// The second folder.
         b: PathBuf,
-        /// What else a pair must share, as the message says it.
-        seed: &'static str,
+        /// The repetitions asked for, if any.
+        reps: Option<(u32, u32)>,
         /// The suite's name.
         suite: String,
     },
+    /// A map of the routes' leads cannot be drawn.
+    #[error(transparent)]
+    Map(#[from] LeadMapError),
+    /// A map cannot be written.
+    #[error("writing {0}: {1}")]
+    Write(PathBuf, #[source] std::io::Error),
+}
+
+/// The message of [`CompareError::NoPairs`]: what a pair must share.
+fn no_pairs(a: &Path, b: &Path, reps: Option<(u32, u32)>, suite: &str) -> String {
+    let (a, b) = (a.display(), b.display());
+    match reps {
+        Some((ra, rb)) => format!(
+            "{a} (repetition {ra}) and {b} (repetition {rb}): no episode of one has a partner in the other (same condition, traffic, weather, route in suite {suite}); does each have that repetition?"
+        ),
+        None => format!(
+            "{a} and {b}: no episode of one has a partner in the other (same condition, traffic, weather, route, repetition and traffic seed in suite {suite})"
+        ),
+    }
 }
 
 /// What to compare: two folders, optionally one repetition of each.
@@ -76,6 +94,31 @@ impl Comparison {
             .map(|p| p.markdown(&self.a, &self.b) + "\n")
             .collect()
     }
+
+    /// Writes each score's map of who is ahead on which route, one PNG per
+    /// town, as `DIR/<score>-<town>.png` ([`crate::lead_map`]); returns
+    /// the files written. Every map is drawn before the first is written,
+    /// so a route that cannot be drawn leaves `DIR` as it was.
+    pub fn write_maps(&self, dir: &Path) -> Result<Vec<PathBuf>, CompareError> {
+        let maps = lead_map::draw(&self.pairings, &self.a, &self.b)?;
+        std::fs::create_dir_all(dir).map_err(|e| CompareError::Write(dir.to_path_buf(), e))?;
+        let mut written = Vec::new();
+        for m in maps {
+            // A suite may name its towns by path: the file takes the stem.
+            let town = Path::new(&m.town)
+                .file_stem()
+                .map_or(m.town.clone(), |s| s.to_string_lossy().into_owned());
+            let path = dir.join(format!("{}-{town}.png", m.score.name()));
+            let mut png = std::io::Cursor::new(Vec::new());
+            m.image
+                .write_to(&mut png, image::ImageFormat::Png)
+                .map_err(|e| CompareError::Write(path.clone(), std::io::Error::other(e)))?;
+            sim::fsutil::write_atomic(&path, png.get_ref())
+                .map_err(|e| CompareError::Write(path.clone(), e))?;
+            written.push(path);
+        }
+        Ok(written)
+    }
 }
 
 /// Reads both folders and pairs their episodes under each score.
@@ -113,11 +156,7 @@ pub fn compare(req: &Request) -> Result<Comparison, CompareError> {
         return Err(CompareError::NoPairs {
             a: req.a.to_path_buf(),
             b: req.b.to_path_buf(),
-            seed: if req.reps.is_some() {
-                ""
-            } else {
-                ", repetition and traffic seed"
-            },
+            reps: req.reps,
             suite: req.suite.to_string(),
         });
     }
@@ -145,5 +184,8 @@ fn side_name(dir: &Path, rep: Option<u32>) -> String {
         || dir.display().to_string(),
         |n| n.to_string_lossy().into_owned(),
     );
-    rep.map_or(base.clone(), |r| format!("{base} (rep {r})"))
+    match rep {
+        Some(r) => format!("{base} (rep {r})"),
+        None => base,
+    }
 }

@@ -24,6 +24,8 @@
 //!   episode by episode (McNemar's exact test).
 //! - [`comparison`]: two results folders read and paired under a suite's
 //!   scores (`bench compare`, `samdrive.bench.compare`).
+//! - [`lead_map`]: each town's map with every route in the colour of the
+//!   side ahead on it (`bench compare --maps`).
 //! - [`shard`]: shard I of N of a run, for clusters; the tables read
 //!   every shard's file.
 //! - [`table`]: success tables `mean ± std` over repetitions, km per
@@ -40,6 +42,7 @@ pub mod identity;
 /// The judge lives in `sim` (one verdict for every runner); re-exported
 /// here, where the benchmarks' code names it.
 pub use sim::judge;
+pub mod lead_map;
 pub mod lockstep;
 pub mod pairs;
 pub mod published;

@@ -154,6 +154,8 @@ pub struct Pairing {
     pub total: Tally,
     /// Routes by which side passed more of their pairs.
     pub routes: Routes,
+    /// Each route's pairs, in route order (town, start, goal).
+    pub route_leads: Vec<RouteLead>,
     /// Episodes of the first side with no partner on the second (counting
     /// those whose partner had another traffic seed).
     pub unmatched_a: usize,
@@ -162,6 +164,26 @@ pub struct Pairing {
     /// Keys on both sides whose traffic seeds differ (runs made with other
     /// `--seed`s): not pairs, since their traffic differs.
     pub other_seed: usize,
+}
+
+/// One route's pairs: where on the map a side is ahead, and by how much.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize)]
+pub struct RouteLead {
+    /// The town.
+    pub town: String,
+    /// The start's spawn point (pose index).
+    pub start: usize,
+    /// The goal's.
+    pub goal: usize,
+    /// The route's pairs by outcome.
+    pub tally: Tally,
+}
+
+impl RouteLead {
+    /// Pairs passed by the first side only, less those by the second only.
+    pub fn lead(&self) -> i64 {
+        self.tally.only_a as i64 - self.tally.only_b as i64
+    }
 }
 
 /// One side's episode, as the pairing sees it.
@@ -241,7 +263,7 @@ pub fn pair(suite: &Suite, score: Score, tasks: &[&str], a: Side, b: Side) -> Pa
         outcomes(b, &all_columns, score, tasks),
     );
     let mut per: BTreeMap<(String, String), Tally> = BTreeMap::new();
-    let mut leads: BTreeMap<(String, usize, usize), i64> = BTreeMap::new();
+    let mut leads: BTreeMap<(String, usize, usize), Tally> = BTreeMap::new();
     let (mut total, mut other_seed) = (Tally::default(), 0);
     for (k, x) in &ma {
         let Some(y) = mb.get(k) else { continue };
@@ -252,17 +274,30 @@ pub fn pair(suite: &Suite, score: Score, tasks: &[&str], a: Side, b: Side) -> Pa
         let column = (k.condition.clone(), k.task.clone());
         per.entry(column).or_default().add(x.passed, y.passed);
         total.add(x.passed, y.passed);
-        *leads.entry(x.route.clone()).or_default() += i64::from(x.passed) - i64::from(y.passed);
+        leads
+            .entry(x.route.clone())
+            .or_default()
+            .add(x.passed, y.passed);
     }
     let columns = all_columns
         .into_iter()
         .filter_map(|col| per.remove(&col).map(|t| (col, t)))
         .collect();
+    let route_leads: Vec<RouteLead> = leads
+        .into_iter()
+        .map(|((town, start, goal), tally)| RouteLead {
+            town,
+            start,
+            goal,
+            tally,
+        })
+        .collect();
     Pairing {
         score,
         columns,
         total,
-        routes: Routes::of(leads.into_values()),
+        routes: Routes::of(route_leads.iter().map(RouteLead::lead)),
+        route_leads,
         unmatched_a: ma.len() - total.pairs(),
         unmatched_b: mb.len() - total.pairs(),
         other_seed,

@@ -46,6 +46,17 @@ impl Score {
         }
     }
 
+    /// Its name on the command line (`--score`), in file names and in
+    /// Python: what clap's `ValueEnum` derive calls it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Score::NoCrash => "no-crash",
+            Score::TrafficLight => "traffic-light",
+            Score::TrafficSchool => "traffic-school",
+            Score::Success => "success",
+        }
+    }
+
     /// Title of its table.
     pub fn title(self) -> &'static str {
         match self {
@@ -335,4 +346,21 @@ pub fn km_per_infraction(recs: &[EpisodeRecord]) -> Vec<(&'static str, f64, u64)
         .into_iter()
         .map(|(n, c)| (n, if c == 0 { f64::INFINITY } else { km / c as f64 }, c))
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Score;
+    use clap::ValueEnum;
+
+    /// File names and Python use `Score::name`; the command line clap's
+    /// names: one spelling for both.
+    #[test]
+    fn score_names_are_the_command_lines() {
+        for s in Score::value_variants() {
+            let clap = s.to_possible_value().expect("no skipped variant");
+            assert_eq!(s.name(), clap.get_name());
+            assert_eq!(Score::from_str(s.name(), false), Ok(*s));
+        }
+    }
 }

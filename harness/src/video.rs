@@ -151,6 +151,7 @@ impl Tape {
             scale,
             spawn_points: false,
             spawn_labels: false,
+            legend_lines: 0,
             route: Some((
                 ep.route().clone(),
                 format!("{} → {}", rec.spec.start, rec.spec.goal),

@@ -56,6 +56,7 @@ fn the_map_video_shows_the_ego_window_beside_the_town() {
             scale: 1.0,
             spawn_points: false,
             spawn_labels: false,
+            legend_lines: 0,
             route: None,
         },
     );

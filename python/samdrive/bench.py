@@ -1,11 +1,14 @@
-"""The paper's benchmarks for Python policies: ``samdrive.bench.run``.
+"""The paper's benchmarks for Python policies: ``samdrive.bench.run``,
+and two drivers' results compared episode by episode:
+``samdrive.bench.compare``.
 
 A policy is driven through the same runner as the ``bench`` binary's
 networks (episodes side by side in lockstep, worlds and cameras on Rust
 threads), judged by the same rules, and filed in the same place and
 format — ``results/<suite>/<name>/episodes.jsonl`` with the tables beside
 it — so ``bench report`` shows it next to the expert, SAM and the paper's
-numbers, and ``compare`` pairs it with another driver episode by episode. A run that is stopped (Ctrl-C, a policy that raises) keeps every
+numbers, and ``compare`` pairs it with another driver episode by
+episode. A run that is stopped (Ctrl-C, a policy that raises) keeps every
 finished episode; running it again resumes.
 
 Two kinds of policy:
@@ -156,7 +159,7 @@ def report(results="results"):
     return _native.report(str(results))
 
 
-def compare(a, b, *, reps=None, scores=None, suite="nocrash"):
+def compare(a, b, *, reps=None, scores=None, suite="nocrash", maps=None):
     """Two drivers' results folders (``results/<suite>/<name>``) compared
     episode by episode, as ``bench compare A B`` does: episodes with the
     same route, weather, traffic task, repetition and traffic seed are
@@ -169,20 +172,34 @@ def compare(a, b, *, reps=None, scores=None, suite="nocrash"):
     ``j`` of ``b`` (0-based; ``a`` and ``b`` may be one folder: two
     repetitions of one driver differ only in the traffic). ``scores`` is a
     list (or comma-separated string) of ``no-crash``, ``traffic-light``,
-    ``traffic-school``, ``success`` (default: the suite's own).
+    ``traffic-school``, ``success`` (default: the suite's own). ``maps``,
+    a folder: each score's map of who is ahead on which route is written
+    there, one PNG per town (``<score>-<town>.png``).
 
     Returns a dict: ``a``, ``b`` (the sides' names), ``scores`` (one dict
     per score with pairs: ``score``, ``title``, ``columns`` and ``total``
     with ``pairs``, ``both``, ``only_a``, ``only_b``, ``neither``, ``p``
     and ``ln_p``, its natural logarithm, finite where ``p`` underflows;
     ``routes`` with ``a_ahead``, ``b_ahead``, ``even``, ``p``, ``ln_p``;
-    ``unmatched_a``, ``unmatched_b``, ``other_seed``), ``without_pairs``
-    and ``tables`` (the markdown ``bench compare`` prints). Raises
-    ``ValueError`` naming the folder when one has no records or nothing
-    pairs.
+    ``route_leads``, each route's counts with ``town``, ``start``, ``goal``
+    and ``lead`` (pairs passed by ``a`` only less those by ``b`` only);
+    ``unmatched_a``, ``unmatched_b``, ``other_seed``), ``without_pairs``,
+    ``tables`` (the markdown ``bench compare`` prints) and, with ``maps``,
+    ``maps`` (the files written). Raises ``ValueError`` naming what is
+    wrong: bad ``reps``, an unknown score or suite, a folder without
+    records, sides of which nothing pairs; ``OSError`` when a map cannot
+    be written.
     """
     if reps is not None:
-        if len(reps) != 2:
-            raise ValueError(f"reps: a pair (repetition of a, repetition of b), not {reps!r}")
+        ok = isinstance(reps, (tuple, list)) and len(reps) == 2 and all(
+            isinstance(r, (int, np.integer)) and not isinstance(r, bool) and 0 <= r < 2**32
+            for r in reps)
+        if not ok:
+            raise ValueError(
+                f"reps: a pair of repetitions (0-based, of a and of b), not {reps!r}")
         reps = (int(reps[0]), int(reps[1]))
-    return dict(_native.compare(str(a), str(b), reps, _names(scores), str(suite)))
+    c = dict(_native.compare(str(a), str(b), reps, _names(scores), str(suite),
+                             None if maps is None else str(maps)))
+    if "maps" in c:
+        c["maps"] = [str(p) for p in c["maps"]]
+    return c

@@ -149,13 +149,23 @@ def test_two_drivers_compare_episode_by_episode(tmp_path):
     assert (col["condition"], col["traffic"], col["pairs"]) == ("Training", "Empty", 4)
     routes = c["scores"][0]["routes"]
     assert (routes["a_ahead"], routes["b_ahead"], routes["even"]) == (1, 0, 0)
+    [lead] = c["scores"][0]["route_leads"]
+    assert (lead["town"], lead["lead"], lead["only_a"], lead["pairs"]) == ("Town01", 4, 4, 4)
     assert "A = expert, B = parked" in c["tables"]
     # One driver's repetition with itself: every pair passed by both.
     same = samdrive.bench.compare(a, a, reps=(0, 0), scores=["no-crash"])
     assert same["a"] == "expert (rep 0)" and same["scores"][0]["total"]["both"] == 4
     with pytest.raises(ValueError, match='score "nocrash": one of no-crash'):
         samdrive.bench.compare(a, b, scores="nocrash")
-    with pytest.raises(ValueError, match="no episode of one has a partner"):
+    with pytest.raises(ValueError, match=r"\(repetition 1\): no episode of one has a partner"):
         samdrive.bench.compare(a, b, reps=(0, 1))
+    for bad in [(0,), (0, -1), (0, 1.5), "01", (True, 0), (0, 2**32)]:
+        with pytest.raises(ValueError, match="reps: a pair of repetitions"):
+            samdrive.bench.compare(a, b, reps=bad)
+    # The lead maps: one per score and town, listed (their colours: bench/tests/run.rs).
+    m = samdrive.bench.compare(a, b, scores="no-crash", maps=tmp_path / "maps")
+    assert m["maps"] == [str(tmp_path / "maps" / "no-crash-Town01.png")]
+    with open(m["maps"][0], "rb") as f:
+        assert f.read(8) == b"\x89PNG\r\n\x1a\n"
     with pytest.raises(ValueError, match="no episodes.jsonl"):
         samdrive.bench.compare(a, tmp_path / "nowhere")

@@ -185,6 +185,7 @@ fn a_video_caption_leaves_the_route_label_and_legend_alone() {
         scale: 1.0,
         spawn_points: false,
         spawn_labels: false,
+        legend_lines: 0,
         route: Some((route, "105 -> 29".into())),
     };
     let plain = Canvas::new(&town, &opts).to_image();

@@ -33,7 +33,8 @@ pub(super) fn base(town: &Town, opts: &MapOptions) -> (Pixmap, View) {
 
 /// The blank picture and the view onto it: big enough for everything the
 /// town holds, buildings' corners included, plus a band on top for the
-/// title (and the route's label and legend when there is a route).
+/// title (and the route's label and legend when there is a route, and
+/// `legend_lines` more for a legend of the caller's).
 fn frame(town: &Town, opts: &MapOptions) -> (Pixmap, View) {
     // Everything the town holds, plus a band on top for the title and legend.
     let (mut lo, mut hi) = town.bounds();
@@ -48,7 +49,8 @@ fn frame(town: &Town, opts: &MapOptions) -> (Pixmap, View) {
             hi = hi.max(c + 2.0);
         }
     }
-    let header_px = if opts.route.is_some() { 150.0 } else { 36.0 };
+    let route_px = if opts.route.is_some() { 114.0 } else { 0.0 };
+    let header_px = 36.0 + route_px + opts.legend_lines as f64 * f64::from(LEGEND_LINE_PX);
     hi.y += header_px / opts.scale;
     let view = View {
         lo,

@@ -124,6 +124,7 @@ mod tests {
             scale: 2.0,
             spawn_points: false,
             spawn_labels: false,
+            legend_lines: 0,
             route: None,
         };
         Canvas::new(&town, &opts)

@@ -1,11 +1,13 @@
 //! Bird's-eye pictures of a town (`sim map`): road surface, sidewalks,
 //! lots, lanes with their directions, junctions, traffic lights, numbered
 //! spawn points, and optionally a route coloured by its commands; the
-//! world's moving things drawn on it, and an ego-centred window of it
-//! ([`ego`]) for episode videos.
+//! world's moving things drawn on it, an ego-centred window of it
+//! ([`ego`]) for episode videos, and routes in one colour each
+//! ([`Canvas::route_line`]) for pictures per route.
 
 mod base;
 pub mod ego;
+mod overlay;
 pub mod text;
 
 use glam::DVec2;
@@ -23,6 +25,9 @@ pub struct MapOptions {
     pub spawn_points: bool,
     /// Label spawn points with their numbers.
     pub spawn_labels: bool,
+    /// Lines of a legend ([`Canvas::legend`]) to leave room for above the
+    /// town, besides the route's own.
+    pub legend_lines: usize,
     /// Route to overlay, with a caption.
     pub route: Option<(Route, String)>,
 }
@@ -33,6 +38,7 @@ impl Default for MapOptions {
             scale: 3.0,
             spawn_points: true,
             spawn_labels: true,
+            legend_lines: 0,
             route: None,
         }
     }

@@ -181,6 +181,7 @@ pub fn run_map(args: MapArgs) -> Result<()> {
             scale,
             spawn_points: true,
             spawn_labels: !no_labels,
+            legend_lines: 0,
             route,
         },
     );

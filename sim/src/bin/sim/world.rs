@@ -111,6 +111,7 @@ pub fn run_world(args: RunArgs) -> Result<()> {
                 scale: gif_scale,
                 spawn_points: false,
                 spawn_labels: false,
+                legend_lines: 0,
                 route: None,
             },
         )
