@@ -353,7 +353,7 @@ fn folders_compare_under_each_score_and_name_what_cannot_be_compared() {
 #[test]
 fn lead_maps_colour_each_route_by_the_side_ahead() {
     use bench::comparison::{self, CompareError, Request};
-    use bench::lead_map::{A_AHEAD, B_AHEAD, HEADER_PX};
+    use bench::lead_map::{A_AHEAD, B_AHEAD, header_px};
     let tmp = tempfile::tempdir().unwrap();
     let in_town02 = |mut r: EpisodeRecord| {
         r.spec.key.condition = "New town".into();
@@ -384,7 +384,7 @@ fn lead_maps_colour_each_route_by_the_side_ahead() {
     let count = |path: &std::path::Path, color: [u8; 3]| {
         let img = image::open(path).unwrap().to_rgb8();
         img.enumerate_pixels()
-            .filter(|(_, y, p)| *y >= HEADER_PX && p.0 == color)
+            .filter(|(_, y, p)| *y >= header_px() && p.0 == color)
             .count()
     };
     for (a, b, ahead, behind) in [

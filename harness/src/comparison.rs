@@ -109,11 +109,7 @@ impl Comparison {
                 .file_stem()
                 .map_or(m.town.clone(), |s| s.to_string_lossy().into_owned());
             let path = dir.join(format!("{}-{town}.png", m.score.name()));
-            let mut png = std::io::Cursor::new(Vec::new());
-            m.image
-                .write_to(&mut png, image::ImageFormat::Png)
-                .map_err(|e| CompareError::Write(path.clone(), std::io::Error::other(e)))?;
-            sim::fsutil::write_atomic(&path, png.get_ref())
+            sim::fsutil::write_png(&path, &m.image)
                 .map_err(|e| CompareError::Write(path.clone(), e))?;
             written.push(path);
         }

@@ -21,9 +21,6 @@ pub const A_AHEAD: Rgb = [25, 95, 230];
 pub const B_AHEAD: Rgb = [240, 120, 0];
 /// A route both passed as often.
 pub const EVEN: Rgb = [120, 120, 120];
-/// Height of the band above the town that holds its name and the legend,
-/// px: the base map's 36 px and [`LEGEND_LINES`] lines of 16 px.
-pub const HEADER_PX: u32 = 36 + 16 * LEGEND_LINES as u32;
 
 /// Why a map cannot be drawn.
 #[derive(Debug, thiserror::Error)]
@@ -102,6 +99,12 @@ pub fn draw(pairings: &[Pairing], a: &str, b: &str) -> Result<Vec<LeadMap>, Lead
     }
     maps.sort_by(|x, y| (x.0, &x.1.town).cmp(&(y.0, &y.1.town)));
     Ok(maps.into_iter().map(|(_, m)| m).collect())
+}
+
+/// Height of the band above the town that holds its name and the legend,
+/// px ([`MapOptions::header_px`]): below it lie only the town and routes.
+pub fn header_px() -> u32 {
+    options().header_px().ceil() as u32
 }
 
 /// The base map's options: no spawn points, room for the legend.

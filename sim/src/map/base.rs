@@ -49,9 +49,7 @@ fn frame(town: &Town, opts: &MapOptions) -> (Pixmap, View) {
             hi = hi.max(c + 2.0);
         }
     }
-    let route_px = if opts.route.is_some() { 114.0 } else { 0.0 };
-    let header_px = 36.0 + route_px + opts.legend_lines as f64 * f64::from(LEGEND_LINE_PX);
-    hi.y += header_px / opts.scale;
+    hi.y += opts.header_px() / opts.scale;
     let view = View {
         lo,
         hi,

@@ -44,6 +44,17 @@ impl Default for MapOptions {
     }
 }
 
+impl MapOptions {
+    /// Height of the band above the town, px: the town's name (36 px), the
+    /// route's label and legend when there is a route, and
+    /// [`MapOptions::legend_lines`] lines of a caller's legend. Whoever
+    /// reads a map's picture below the band asks here.
+    pub fn header_px(&self) -> f64 {
+        let route_px = if self.route.is_some() { 114.0 } else { 0.0 };
+        36.0 + route_px + self.legend_lines as f64 * f64::from(LEGEND_LINE_PX)
+    }
+}
+
 /// Colour of a command on maps and in legends.
 pub fn command_color(c: Command) -> Rgb {
     match c {
