@@ -9,6 +9,7 @@ use anyhow::{Context, Result, bail};
 use bench::driver_spec::DriverSpec;
 use bench::identity;
 use bench::lockstep;
+use bench::progress::Progress;
 use bench::record::{EpisodeKey, EpisodeRecord, EpisodeSpec, Results};
 use bench::report;
 use bench::runner::{self, Filter, Run};
@@ -334,65 +335,47 @@ fn announce(job: &Job) {
     );
 }
 
-/// Runs the episodes still to do under a meter that counts successes;
-/// returns the lockstep timings (none for per-episode runs) and the wall
-/// time in seconds.
+/// Runs the episodes still to do under a meter of their time budget
+/// (`harness::progress`: simulated seconds, finished episodes and
+/// successes as its message); returns the lockstep timings (none for
+/// per-episode runs) and the wall time in seconds.
 fn run_episodes(a: &RunArgs, job: &Job) -> Result<(Option<lockstep::Timings>, f64)> {
-    let bar = meter::Meter::new(&job.suite.name, job.todo as u64, "episodes");
-    let tally = std::sync::Mutex::new((0usize, 0usize));
-    let t0 = Instant::now();
     let video_dir = job.dir.join("videos");
-    let on_done = |r: &EpisodeRecord| {
-        let mut t = tally.lock().expect("unpoisoned");
-        t.0 += usize::from(r.success);
-        t.1 += 1;
-        bar.set_message(format!("success {}/{}", t.0, t.1));
-        bar.inc(1);
-    };
-    let mut timings = None;
-    if job.batch > 1 {
-        timings = Some(run_lockstep(a, job, &video_dir, &on_done)?);
+    let run =
+        Run::new(&job.specs, &job.suite, &job.results, job.workers).videos(a.videos, &video_dir);
+    let progress = Progress::new(&job.suite.name, &run)?;
+    let on_done = |r: &EpisodeRecord| progress.done(r);
+    let on_driven = |s: f64| progress.driven(s);
+    let run = run.on_done(&on_done).on_driven(&on_driven);
+    let t0 = Instant::now();
+    let timings = if job.batch > 1 {
+        Some(run_lockstep(a, job, &run)?)
     } else {
-        run_each(a, job, &video_dir, &on_done)?;
-    }
-    bar.finish();
+        run_each(a, &run)?;
+        None
+    };
+    progress.finish();
     let wall = t0.elapsed().as_secs_f64();
     Ok((timings, wall))
 }
 
 /// Drives the episodes side by side, one batched network call per frame
 /// on all cores (unless `--threads`): the fast path for networks.
-fn run_lockstep(
-    a: &RunArgs,
-    job: &Job,
-    video_dir: &Path,
-    on_done: &(dyn Fn(&EpisodeRecord) + Sync),
-) -> Result<lockstep::Timings> {
+fn run_lockstep(a: &RunArgs, job: &Job, run: &Run) -> Result<lockstep::Timings> {
     let threads = a.threads.unwrap_or(job.cores as i32);
     let mut driver = a
         .driver
         .build_batched(job.batch, threads, job.bf16)
         .map_err(anyhow::Error::msg)?;
-    let run = Run::new(&job.specs, &job.suite, &job.results, job.workers)
-        .videos(a.videos, video_dir)
-        .on_done(on_done);
-    Ok(lockstep::run(&run, job.batch, driver.as_mut())?)
+    Ok(lockstep::run(run, job.batch, driver.as_mut())?)
 }
 
 /// Drives one episode per worker, each with its own batch-1 driver on one
 /// libtorch thread (unless `--threads`): `--batch 1`, and the expert.
-fn run_each(
-    a: &RunArgs,
-    job: &Job,
-    video_dir: &Path,
-    on_done: &(dyn Fn(&EpisodeRecord) + Sync),
-) -> Result<()> {
+fn run_each(a: &RunArgs, run: &Run) -> Result<()> {
     let spec = a.driver.clone();
     let threads = a.threads.unwrap_or(1);
-    let run = Run::new(&job.specs, &job.suite, &job.results, job.workers)
-        .videos(a.videos, video_dir)
-        .on_done(on_done);
-    runner::run(&run, &|| spec.build(threads))?;
+    runner::run(run, &|| spec.build(threads))?;
     Ok(())
 }
 

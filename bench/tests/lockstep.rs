@@ -171,3 +171,59 @@ fn a_network_in_lockstep_writes_the_same_results_twice() {
     assert_eq!(first.iter().filter(|&&b| b == b'\n').count(), 4);
     assert_eq!(run("b.jsonl"), first);
 }
+
+/// Both runners feed a run's progress meter: every episode counts its
+/// whole time budget once (what it drove, then what it left undriven), so
+/// the meter ends at `Run::budget_s`; the lockstep runner counts while it
+/// drives, every round, not only as episodes end.
+#[test]
+fn progress_counts_each_episodes_budget_once_in_both_runners() {
+    use bench::progress::Progress;
+    use std::sync::atomic::{AtomicUsize, Ordering};
+
+    let suite = Suite::named("nocrash").unwrap();
+    let specs = specs(&suite, 3..5, 3);
+    let tmp = tempfile::tempdir().unwrap();
+    for batch in [1, 2] {
+        let path = tmp.path().join(format!("batch{batch}.jsonl"));
+        let results = Results::open(&path).unwrap();
+        let run = Run::new(&specs, &suite, &results, 2);
+        let budget = run.budget_s().unwrap();
+        let progress = Progress::with_meter(meter::Meter::hidden(), budget, specs.len());
+        let calls = AtomicUsize::new(0);
+        let on_done = |r: &EpisodeRecord| progress.done(r);
+        let on_driven = |s: f64| {
+            calls.fetch_add(1, Ordering::Relaxed);
+            progress.driven(s);
+        };
+        let run = run.on_done(&on_done).on_driven(&on_driven);
+        if batch == 1 {
+            runner::run(&run, &|| DriverSpec::Expert.build(1)).unwrap();
+        } else {
+            let mut driver = PerSlot::new(batch, Expert::default);
+            lockstep::run(&run, batch, &mut driver).unwrap();
+        }
+        let recs = record::read(&path).unwrap();
+        assert_eq!(recs.len(), 3);
+        let timeouts: f64 = recs.iter().map(|r| r.timeout_s).sum();
+        assert!((budget - timeouts).abs() < 1e-9, "{budget} vs {timeouts}");
+        // Some episode ended well before its timeout, so the undriven part
+        // is tested too.
+        assert!(recs.iter().any(|r| r.time_s < r.timeout_s - 10.0));
+        // An episode past its timeout drove one frame more than its budget.
+        let counted: f64 = recs.iter().map(|r| r.timeout_s.max(r.time_s)).sum();
+        assert!(
+            (progress.counted_s() - counted).abs() < 1e-6,
+            "batch {batch}: counted {} of {counted}",
+            progress.counted_s()
+        );
+        let successes = recs.iter().filter(|r| r.success).count();
+        assert_eq!(progress.tally(), (3, successes));
+        let calls = calls.into_inner();
+        if batch == 1 {
+            assert_eq!(calls, 3);
+        } else {
+            assert!(calls > 100, "{calls} calls");
+        }
+    }
+}

@@ -17,6 +17,8 @@
 //!   worker.
 //! - [`lockstep`]: episodes side by side in batch slots, one batched
 //!   driver call per frame (how networks are benchmarked).
+//! - [`progress`]: a run's meter, in simulated seconds of its episodes'
+//!   time budget (it moves every round, not only when episodes end).
 //! - [`record`]: `episodes.jsonl`, appended per episode, resumable.
 //! - [`identity`]: which driver wrote a results folder, so that a resumed
 //!   run never mixes two drivers' episodes under one name.
@@ -45,6 +47,7 @@ pub use sim::judge;
 pub mod lead_map;
 pub mod lockstep;
 pub mod pairs;
+pub mod progress;
 pub mod published;
 pub mod record;
 pub mod report;

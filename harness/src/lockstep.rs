@@ -236,8 +236,9 @@ pub fn run(run: &Run, batch: usize, driver: &mut dyn BatchDriver) -> Result<Timi
         videos,
         video_dir,
         on_done,
+        on_driven,
     } = *run;
-    let mut queue: Vec<&EpisodeSpec> = specs.iter().filter(|s| !results.has(&s.key)).collect();
+    let mut queue = run.pending();
     let mut total = Timings::default();
     if queue.is_empty() {
         return Ok(total);
@@ -279,8 +280,12 @@ pub fn run(run: &Run, batch: usize, driver: &mut dyn BatchDriver) -> Result<Timi
     assign(&mut pool, &queue, &mut next, driver);
     loop {
         let parts = round(&mut pool, &sh)?;
+        let stepped: u64 = parts.iter().map(|p| p.frames).sum();
         for p in &parts {
             total.add(p);
+        }
+        if stepped > 0 {
+            on_driven(stepped as f64 * sim::world::FRAME_DT);
         }
         total.rounds += 1;
         collect(&mut pool, results, on_done)?;
@@ -324,12 +329,9 @@ fn longest_first(
     suite: &Suite,
     assets: &Assets,
 ) -> Result<(), RunError> {
-    let mut timeout = std::collections::BTreeMap::new();
+    let mut timeout = BTreeMap::new();
     for s in queue.iter() {
-        let town = &assets.towns[&s.town];
-        let route = sim::route::plan_spawns(town, s.start, s.goal)
-            .map_err(|e| RunError::Setup(format!("{} {}→{}: {e}", town.name(), s.start, s.goal)))?;
-        timeout.insert(&s.key, suite.benchmark.timeout.seconds(route.length()));
+        timeout.insert(&s.key, crate::runner::timeout_s(s, suite, assets)?);
     }
     queue.sort_by(|a, b| timeout[&b.key].total_cmp(&timeout[&a.key]));
     Ok(())

@@ -137,10 +137,20 @@ pub struct Run<'a> {
     pub video_dir: &'a Path,
     /// Sees every finished record (progress, tallies).
     pub on_done: &'a (dyn Fn(&EpisodeRecord) + Sync),
+    /// Sees the simulated seconds driven, as they are driven: after each
+    /// lockstep round (its frames summed over its slots), or, one episode
+    /// per worker, each episode's time just before its record. A learned
+    /// driver's episodes run for minutes of simulated time and start
+    /// longest first, so a meter counting finished episodes alone said
+    /// "0.0 episodes/s" with an ETA of a day for a run's first half hour.
+    pub on_driven: &'a (dyn Fn(f64) + Sync),
 }
 
 /// An `on_done` that does nothing.
 static IGNORE: &(dyn Fn(&EpisodeRecord) + Sync) = &|_| {};
+
+/// An `on_driven` that does nothing.
+static IGNORE_DRIVEN: &(dyn Fn(f64) + Sync) = &|_| {};
 
 impl<'a> Run<'a> {
     /// `specs` of `suite` on `workers` threads into `results`, without
@@ -159,6 +169,7 @@ impl<'a> Run<'a> {
             videos: Videos::None,
             video_dir: Path::new("."),
             on_done: IGNORE,
+            on_driven: IGNORE_DRIVEN,
         }
     }
 
@@ -175,6 +186,44 @@ impl<'a> Run<'a> {
     pub fn on_done(self, on_done: &'a (dyn Fn(&EpisodeRecord) + Sync)) -> Self {
         Self { on_done, ..self }
     }
+
+    /// With `on_driven` told the simulated seconds driven as they go.
+    pub fn on_driven(self, on_driven: &'a (dyn Fn(f64) + Sync)) -> Self {
+        Self { on_driven, ..self }
+    }
+
+    /// The episodes not yet recorded, in plan order.
+    pub(crate) fn pending(&self) -> Vec<&'a EpisodeSpec> {
+        let results = self.results;
+        self.specs.iter().filter(|s| !results.has(&s.key)).collect()
+    }
+
+    /// The most simulated time the episodes not yet recorded can take: the
+    /// sum of their timeouts, which is what a progress meter fed by
+    /// [`Run::on_driven`] counts towards (an episode that ends early
+    /// leaves the rest of its budget undriven: [`crate::progress::undriven_s`]).
+    pub fn budget_s(&self) -> Result<f64, RunError> {
+        let pending = self.pending();
+        let assets = Assets::load(self.specs)?;
+        pending
+            .iter()
+            .map(|s| timeout_s(s, self.suite, &assets))
+            .sum()
+    }
+}
+
+/// An episode's time budget: its suite's timeout for the length of its
+/// route, where the judge ends it.
+pub(crate) fn timeout_s(
+    spec: &EpisodeSpec,
+    suite: &Suite,
+    assets: &Assets,
+) -> Result<f64, RunError> {
+    let town = &assets.towns[&spec.town];
+    let route = sim::route::plan_spawns(town, spec.start, spec.goal).map_err(|e| {
+        RunError::Setup(format!("{} {}→{}: {e}", town.name(), spec.start, spec.goal))
+    })?;
+    Ok(suite.benchmark.timeout.seconds(route.length()))
 }
 
 /// Runs the episodes of `run` not yet recorded, on its workers, each with
@@ -184,11 +233,7 @@ pub fn run(
     run: &Run,
     make_driver: &(dyn Fn() -> Result<Box<dyn Driver>, String> + Sync),
 ) -> Result<usize, RunError> {
-    let pending: Vec<&EpisodeSpec> = run
-        .specs
-        .iter()
-        .filter(|s| !run.results.has(&s.key))
-        .collect();
+    let pending = run.pending();
     if pending.is_empty() {
         return Ok(0);
     }
@@ -262,6 +307,7 @@ pub fn run(
                             if let Err(e) = run.results.append(&rec) {
                                 return fail(e.into());
                             }
+                            (run.on_driven)(rec.time_s.min(rec.timeout_s));
                             (run.on_done)(&rec);
                         }
                         Err(e) => return fail(e),

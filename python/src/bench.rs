@@ -15,6 +15,7 @@ use std::time::Instant;
 
 use clap::ValueEnum;
 use harness::lockstep;
+use harness::progress::Progress;
 use harness::record::EpisodeRecord;
 use harness::report;
 use harness::runner::{self, Filter, Run};
@@ -275,17 +276,18 @@ pub fn run_suite<'py>(
         experts: privileged.then(|| (0..batch).map(|_| Expert::default()).collect()),
         error: None,
     };
-    let bar = meter::Meter::new(&p.suite.name, todo as u64, "episodes");
     let t0 = Instant::now();
-    let on_done = |_: &EpisodeRecord| bar.inc(1);
     let run = py.detach(|| {
         let video_dir = p.dir.join("videos");
-        let run = Run::new(&p.specs, &p.suite, &res, workers)
-            .videos(videos, &video_dir)
-            .on_done(&on_done);
-        lockstep::run(&run, batch, &mut driver)
+        let run = Run::new(&p.specs, &p.suite, &res, workers).videos(videos, &video_dir);
+        let progress = Progress::new(&p.suite.name, &run)?;
+        let on_done = |r: &EpisodeRecord| progress.done(r);
+        let on_driven = |s: f64| progress.driven(s);
+        let run = run.on_done(&on_done).on_driven(&on_driven);
+        let timings = lockstep::run(&run, batch, &mut driver);
+        progress.finish();
+        timings
     });
-    bar.finish();
     if let Some(e) = driver.error.take() {
         return Err(e);
     }

@@ -15,7 +15,7 @@ const ALLOWED: &[(&str, &[&str])] = &[
     ("torch-link", &[]),
     ("sim", &["meter"]),
     ("agent", &["sim", "meter"]),
-    ("harness", &["sim"]),
+    ("harness", &["sim", "meter"]),
     ("bench", &["sim", "harness", "agent", "meter"]),
     ("python", &["sim", "harness", "meter"]),
     ("tests", &["sim"]),
