@@ -22,7 +22,8 @@ BASE = 16  # the first stage's channels at a quarter width
 
 
 def weights(cout, cin, k, layout):
-    return (torch.randn(cout, cin, k, k) * 0.1).contiguous(memory_format=layout), torch.randn(cout) * 0.1
+    w = (torch.randn(cout, cin, k, k) * 0.1).contiguous(memory_format=layout)
+    return w, torch.randn(cout) * 0.1
 
 
 def resnet18(layout):
@@ -50,7 +51,9 @@ def forward(net, x, groups=1):
     for b in net["blocks"]:
         y = F.relu(F.conv2d(x, *b["c1"], stride=b["stride"], padding=1, groups=groups))
         y = F.conv2d(y, *b["c2"], stride=1, padding=1, groups=groups)
-        skip = x if b["down"] is None else F.conv2d(x, *b["down"], stride=b["stride"], groups=groups)
+        skip = x
+        if b["down"] is not None:
+            skip = F.conv2d(x, *b["down"], stride=b["stride"], groups=groups)
         x = F.relu_(y + skip)
     return F.avg_pool2d(x, 2, 2)
 
@@ -88,8 +91,12 @@ def main():
     with torch.no_grad():
         pair = torch.cat([forward(a, x), forward(b, x)], 1)
         one = forward(t, x, groups=2)
-        print(f"largest difference {(pair - one).abs().max().item():.3g}, bit for bit: {torch.equal(pair, one)}")
-        runs = [("pair", lambda: (forward(a, x), forward(b, x))), ("twin", lambda: forward(t, x, groups=2))]
+        diff = (pair - one).abs().max().item()
+        print(f"largest difference {diff:.3g}, bit for bit: {torch.equal(pair, one)}")
+        runs = [
+            ("pair", lambda: (forward(a, x), forward(b, x))),
+            ("twin", lambda: forward(t, x, groups=2)),
+        ]
         for _ in range(args.sittings):
             for name, f in runs:
                 for _ in range(3):
@@ -98,7 +105,8 @@ def main():
                 for _ in range(args.iters):
                     f()
                 dt = (time.perf_counter() - t0) / args.iters
-                print(f"{name}: {dt * 1e3:.1f} ms per batch, {dt * 1e3 / args.batch:.2f} ms per frame")
+                ms = dt * 1e3
+                print(f"{name}: {ms:.1f} ms per batch, {ms / args.batch:.2f} ms per frame")
 
 
 if __name__ == "__main__":

@@ -349,14 +349,14 @@ fn run_episodes(a: &RunArgs, job: &Job) -> Result<(Option<lockstep::Timings>, f6
     let run = run.on_done(&on_done).on_driven(&on_driven);
     let t0 = Instant::now();
     let timings = if job.batch > 1 {
-        Some(run_lockstep(a, job, &run)?)
+        run_lockstep(a, job, &run).map(Some)
     } else {
-        run_each(a, &run)?;
-        None
+        run_each(a, &run).map(|()| None)
     };
+    // A log gets its last line whether the run ended or failed.
     progress.finish();
     let wall = t0.elapsed().as_secs_f64();
-    Ok((timings, wall))
+    Ok((timings?, wall))
 }
 
 /// Drives the episodes side by side, one batched network call per frame

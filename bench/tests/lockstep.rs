@@ -173,9 +173,10 @@ fn a_network_in_lockstep_writes_the_same_results_twice() {
 }
 
 /// Both runners feed a run's progress meter: every episode counts its
-/// whole time budget once (what it drove, then what it left undriven), so
-/// the meter ends at `Run::budget_s`; the lockstep runner counts while it
-/// drives, every round, not only as episodes end.
+/// time budget once (what it drove, then what it left undriven; one that
+/// ran past its timeout, the frame it drove past it too), so the meter
+/// ends at `Run::budget_s`; the lockstep runner counts while it drives,
+/// every round, not only as episodes end.
 #[test]
 fn progress_counts_each_episodes_budget_once_in_both_runners() {
     use bench::progress::Progress;
@@ -212,13 +213,14 @@ fn progress_counts_each_episodes_budget_once_in_both_runners() {
         assert!(recs.iter().any(|r| r.time_s < r.timeout_s - 10.0));
         // An episode past its timeout drove one frame more than its budget.
         let counted: f64 = recs.iter().map(|r| r.timeout_s.max(r.time_s)).sum();
+        let state = progress.state();
         assert!(
-            (progress.counted_s() - counted).abs() < 1e-6,
+            (state.counted_s - counted).abs() < 1e-6,
             "batch {batch}: counted {} of {counted}",
-            progress.counted_s()
+            state.counted_s
         );
         let successes = recs.iter().filter(|r| r.success).count();
-        assert_eq!(progress.tally(), (3, successes));
+        assert_eq!((state.episodes, state.successes), (3, successes));
         let calls = calls.into_inner();
         if batch == 1 {
             assert_eq!(calls, 3);

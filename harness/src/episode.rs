@@ -195,6 +195,16 @@ impl Assets {
         Ok(Self { towns, weathers })
     }
 
+    /// An episode's time budget: its suite's timeout for the length of its
+    /// route, where the judge ends it (a town of `spec` must be loaded).
+    pub fn timeout_s(&self, spec: &EpisodeSpec, suite: &Suite) -> Result<f64, RunError> {
+        let town = &self.towns[&spec.town];
+        let route = sim::route::plan_spawns(town, spec.start, spec.goal).map_err(|e| {
+            RunError::Setup(format!("{} {}→{}: {e}", town.name(), spec.start, spec.goal))
+        })?;
+        Ok(suite.benchmark.timeout.seconds(route.length()))
+    }
+
     /// Every town scene `specs` need on `renderer`, each with its ground
     /// already baked under every sun they meet in that town. A worker
     /// that prepared a town at its first episode there, and baked a sun

@@ -331,7 +331,7 @@ fn longest_first(
 ) -> Result<(), RunError> {
     let mut timeout = BTreeMap::new();
     for s in queue.iter() {
-        timeout.insert(&s.key, crate::runner::timeout_s(s, suite, assets)?);
+        timeout.insert(&s.key, assets.timeout_s(s, suite)?);
     }
     queue.sort_by(|a, b| timeout[&b.key].total_cmp(&timeout[&a.key]));
     Ok(())

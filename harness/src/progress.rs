@@ -2,14 +2,13 @@
 //! budget.
 //!
 //! Counting finished episodes alone, a learned driver's run said nothing
-//! useful for its first half hour: its episodes start longest first, 32 at
-//! a time, and most run to their timeouts of several simulated minutes, so
-//! the log read "0.0 episodes/s" with an ETA of a day or more for a run
-//! that took 3.5 hours. The budget (the sum of the timeouts) moves every
-//! lockstep round — with the time driven as it is driven, and what an
-//! episode that ends early leaves undriven — so the rate is steady from the
-//! first minute, and it reads as how many times faster than real time the
-//! run drives.
+//! useful for its first hour: its episodes start longest first, 32 at a
+//! time, and most run to their timeouts of several simulated minutes, so
+//! the log read "0.0 episodes/s" with ETAs of 15–56 hours for a run of
+//! about 3.5. The budget (the sum of the timeouts) moves every lockstep
+//! round, with the time driven as it is driven, and jumps by what an
+//! episode that ends early leaves undriven. So its rate is budget per
+//! second, more than the real-time factor by those jumps.
 
 use std::sync::Mutex;
 
@@ -24,11 +23,21 @@ use crate::runner::Run;
 pub struct Progress {
     meter: Meter,
     budget_s: f64,
-    /// Simulated seconds counted so far.
-    counted_s: Mutex<f64>,
-    /// Episodes to run, and (finished, successes).
+    /// Episodes to run.
     todo: usize,
-    tally: Mutex<(usize, usize)>,
+    state: Mutex<State>,
+}
+
+/// What has been counted so far.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct State {
+    /// Simulated seconds of the budget: driven, or left undriven by
+    /// episodes that ended early.
+    pub counted_s: f64,
+    /// Episodes finished.
+    pub episodes: usize,
+    /// Of them, successes.
+    pub successes: usize,
 }
 
 impl Progress {
@@ -36,59 +45,63 @@ impl Progress {
     /// `label` over the budget of `run`'s episodes not yet recorded.
     pub fn new(label: &str, run: &Run) -> Result<Self, RunError> {
         let budget_s = run.budget_s()?;
-        let meter = Meter::new(label, budget_s.ceil() as u64, "sim-s");
+        let meter = Meter::new(label, Self::length(budget_s), "sim-s");
         Ok(Self::with_meter(meter, budget_s, run.pending().len()))
     }
 
-    /// The same over `meter`, whose length must be `budget_s` rounded up
-    /// (tests hand it a meter writing into a buffer).
+    /// The same over `meter` (of length [`Progress::length`] of
+    /// `budget_s`), for `todo` episodes.
     pub fn with_meter(meter: Meter, budget_s: f64, todo: usize) -> Self {
         Self {
             meter,
             budget_s,
-            counted_s: Mutex::new(0.0),
             todo,
-            tally: Mutex::new((0, 0)),
+            state: Mutex::new(State::default()),
         }
+    }
+
+    /// A meter's length for a budget of `budget_s`: rounded as positions
+    /// are, so that the last line reads the whole budget.
+    pub fn length(budget_s: f64) -> u64 {
+        budget_s.round() as u64
     }
 
     /// `s` simulated seconds driven.
     pub fn driven(&self, s: f64) {
-        let mut c = self.counted_s.lock().unwrap_or_else(|e| e.into_inner());
-        *c += s;
-        // A lockstep episode counts its last frame past its timeout too;
-        // rounded, so that sums of tenths end on the meter's length.
-        self.meter.set_position(c.min(self.budget_s).round() as u64);
+        let mut st = self.lock();
+        st.counted_s += s;
+        // An episode stepped past its timeout counts that last frame too,
+        // so the count can pass the budget by a frame per episode.
+        self.meter
+            .set_position(Self::length(st.counted_s.min(self.budget_s)));
     }
 
-    /// An episode finished: the rest of its budget, and the tallies.
+    /// An episode finished: the tallies, and the rest of its budget.
     pub fn done(&self, rec: &EpisodeRecord) {
-        {
-            let mut t = self.tally.lock().unwrap_or_else(|e| e.into_inner());
-            t.0 += 1;
-            t.1 += usize::from(rec.success);
-            self.meter.set_message(format!(
-                "{}/{} episodes, success {}/{}",
-                t.0, self.todo, t.1, t.0
-            ));
-        }
-        self.driven(undriven_s(rec));
+        let left = undriven_s(rec);
+        let mut st = self.lock();
+        st.episodes += 1;
+        st.successes += usize::from(rec.success);
+        self.meter.set_message(format!(
+            "{}/{} episodes, success {}/{}",
+            st.episodes, self.todo, st.successes, st.episodes
+        ));
+        drop(st);
+        self.driven(left);
     }
 
-    /// Simulated seconds counted so far (all of the budget once every
-    /// episode has been counted).
-    pub fn counted_s(&self) -> f64 {
-        *self.counted_s.lock().unwrap_or_else(|e| e.into_inner())
-    }
-
-    /// Episodes finished and, of them, successes.
-    pub fn tally(&self) -> (usize, usize) {
-        *self.tally.lock().unwrap_or_else(|e| e.into_inner())
+    /// What has been counted so far.
+    pub fn state(&self) -> State {
+        *self.lock()
     }
 
     /// Ends the meter (a log gets its last line).
     pub fn finish(&self) {
         self.meter.finish();
+    }
+
+    fn lock(&self) -> std::sync::MutexGuard<'_, State> {
+        self.state.lock().unwrap_or_else(|e| e.into_inner())
     }
 }
 

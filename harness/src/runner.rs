@@ -139,10 +139,8 @@ pub struct Run<'a> {
     pub on_done: &'a (dyn Fn(&EpisodeRecord) + Sync),
     /// Sees the simulated seconds driven, as they are driven: after each
     /// lockstep round (its frames summed over its slots), or, one episode
-    /// per worker, each episode's time just before its record. A learned
-    /// driver's episodes run for minutes of simulated time and start
-    /// longest first, so a meter counting finished episodes alone said
-    /// "0.0 episodes/s" with an ETA of a day for a run's first half hour.
+    /// per worker, each episode's time just before its record — so that
+    /// progress moves while long episodes run ([`crate::progress`]).
     pub on_driven: &'a (dyn Fn(f64) + Sync),
 }
 
@@ -198,32 +196,23 @@ impl<'a> Run<'a> {
         self.specs.iter().filter(|s| !results.has(&s.key)).collect()
     }
 
-    /// The most simulated time the episodes not yet recorded can take: the
-    /// sum of their timeouts, which is what a progress meter fed by
+    /// The simulated time the episodes not yet recorded are given: the
+    /// sum of their timeouts, what a progress meter fed by
     /// [`Run::on_driven`] counts towards (an episode that ends early
-    /// leaves the rest of its budget undriven: [`crate::progress::undriven_s`]).
+    /// leaves the rest of its budget undriven:
+    /// [`crate::progress::undriven_s`]). Loads only the towns those
+    /// episodes need, and nothing when none is left.
     pub fn budget_s(&self) -> Result<f64, RunError> {
-        let pending = self.pending();
-        let assets = Assets::load(self.specs)?;
+        let pending: Vec<EpisodeSpec> = self.pending().into_iter().cloned().collect();
+        if pending.is_empty() {
+            return Ok(0.0);
+        }
+        let assets = Assets::load(&pending)?;
         pending
             .iter()
-            .map(|s| timeout_s(s, self.suite, &assets))
+            .map(|s| assets.timeout_s(s, self.suite))
             .sum()
     }
-}
-
-/// An episode's time budget: its suite's timeout for the length of its
-/// route, where the judge ends it.
-pub(crate) fn timeout_s(
-    spec: &EpisodeSpec,
-    suite: &Suite,
-    assets: &Assets,
-) -> Result<f64, RunError> {
-    let town = &assets.towns[&spec.town];
-    let route = sim::route::plan_spawns(town, spec.start, spec.goal).map_err(|e| {
-        RunError::Setup(format!("{} {}→{}: {e}", town.name(), spec.start, spec.goal))
-    })?;
-    Ok(suite.benchmark.timeout.seconds(route.length()))
 }
 
 /// Runs the episodes of `run` not yet recorded, on its workers, each with
@@ -307,7 +296,7 @@ pub fn run(
                             if let Err(e) = run.results.append(&rec) {
                                 return fail(e.into());
                             }
-                            (run.on_driven)(rec.time_s.min(rec.timeout_s));
+                            (run.on_driven)(rec.time_s);
                             (run.on_done)(&rec);
                         }
                         Err(e) => return fail(e),

@@ -16,8 +16,8 @@ const ALLOWED: &[(&str, &[&str])] = &[
     ("sim", &["meter"]),
     ("agent", &["sim", "meter"]),
     ("harness", &["sim", "meter"]),
-    ("bench", &["sim", "harness", "agent", "meter"]),
-    ("python", &["sim", "harness", "meter"]),
+    ("bench", &["sim", "harness", "agent"]),
+    ("python", &["sim", "harness"]),
     ("tests", &["sim"]),
 ];
 
