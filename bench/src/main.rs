@@ -9,6 +9,7 @@ use anyhow::{Context, Result, bail};
 use bench::driver_spec::DriverSpec;
 use bench::identity;
 use bench::lockstep;
+use bench::machine::{self, Machine};
 use bench::progress::Progress;
 use bench::record::{EpisodeKey, EpisodeRecord, EpisodeSpec, Results};
 use bench::report;
@@ -199,6 +200,8 @@ struct Job {
     todo: usize,
     /// Cores of this machine: the default for workers and batched threads.
     cores: usize,
+    /// The machine, for the log and the folder's list of machines.
+    machine: Machine,
     /// Episodes run in parallel.
     workers: usize,
     /// Lockstep slots (1: one episode per worker).
@@ -216,9 +219,13 @@ fn prepare(name: &str, a: &RunArgs) -> Result<Job> {
     let results = shard::open_results(&dir, a.shard)?;
     let todo = specs.iter().filter(|s| !results.has(&s.key)).count();
     settle_identity(&dir, a, !results.records.is_empty() || todo < specs.len())?;
-    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let workers = a.workers.unwrap_or(cores);
     let batch = batch_size(a, bf16)?;
+    let machine = Machine::this();
+    if todo > 0 {
+        note_machine(&dir, &machine, a, results.records.len())?;
+    }
+    let cores = machine.cores;
+    let workers = a.workers.unwrap_or(cores);
     Ok(Job {
         suite,
         wanted,
@@ -229,6 +236,7 @@ fn prepare(name: &str, a: &RunArgs) -> Result<Job> {
         results,
         todo,
         cores,
+        machine,
         workers,
         batch,
     })
@@ -245,6 +253,23 @@ fn settle_identity(dir: &Path, a: &RunArgs, has_records: bool) -> Result<()> {
              and recorded in {}",
             dir.display(),
             identity::FILE
+        );
+    }
+    Ok(())
+}
+
+/// Lists this machine in the results folder before it drives there, and
+/// says so when the folder's network episodes so far came from others:
+/// their arithmetic may differ in the last bits (`harness::machine`).
+fn note_machine(dir: &Path, machine: &Machine, a: &RunArgs, recorded: usize) -> Result<()> {
+    let before = machine::note(dir, machine, recorded)?;
+    if !before.is_empty() && a.driver.is_network() {
+        eprintln!(
+            "{}: its episodes so far were driven on\n  {}\nand this run drives on\n  {machine}\n\
+             (a network's episodes can differ between CPUs; listed in {})",
+            dir.display(),
+            before.join("\n  "),
+            machine::FILE
         );
     }
     Ok(())
@@ -333,6 +358,7 @@ fn announce(job: &Job) {
         },
         job.dir.display()
     );
+    eprintln!("  on {}", job.machine);
 }
 
 /// Runs the episodes still to do under a meter of their time budget

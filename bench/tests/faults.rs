@@ -120,3 +120,21 @@ fn a_new_results_folder_records_its_driver_and_resumes_with_it() {
     let (ok, err) = bench(tmp.path(), None);
     assert!(ok, "{err}");
 }
+
+#[test]
+fn a_run_lists_its_machine_in_the_results_folder_once() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (ok, err) = bench(tmp.path(), None);
+    assert!(ok, "{err}");
+    let this = bench::machine::Machine::this().to_string();
+    assert!(
+        err.contains(&this),
+        "the log does not name the machine: {err}"
+    );
+    let list = tmp.path().join("nocrash/expert/machines.txt");
+    assert_eq!(std::fs::read_to_string(&list).unwrap(), format!("{this}\n"));
+    // A second run on the same machine (nothing left to drive) adds nothing.
+    let (ok, err) = bench(tmp.path(), None);
+    assert!(ok, "{err}");
+    assert_eq!(std::fs::read_to_string(&list).unwrap(), format!("{this}\n"));
+}

@@ -22,6 +22,8 @@
 //! - [`record`]: `episodes.jsonl`, appended per episode, resumable.
 //! - [`identity`]: which driver wrote a results folder, so that a resumed
 //!   run never mixes two drivers' episodes under one name.
+//! - [`machine`]: the machines (CPU, instruction sets) that drove a
+//!   folder's episodes, since a network's arithmetic differs between CPUs.
 //! - [`pairs`]: two drivers, or two repetitions of one, compared
 //!   episode by episode (McNemar's exact test).
 //! - [`comparison`]: two results folders read and paired under a suite's
@@ -46,6 +48,7 @@ pub mod identity;
 pub use sim::judge;
 pub mod lead_map;
 pub mod lockstep;
+pub mod machine;
 pub mod pairs;
 pub mod progress;
 pub mod published;

@@ -15,6 +15,7 @@ use std::time::Instant;
 
 use clap::ValueEnum;
 use harness::lockstep;
+use harness::machine::{self, Machine};
 use harness::progress::Progress;
 use harness::record::EpisodeRecord;
 use harness::report;
@@ -270,6 +271,11 @@ pub fn run_suite<'py>(
     let io = |e: String| pyo3::exceptions::PyIOError::new_err(e);
     let res = shard::open_results(&p.dir, part).map_err(|e| io(e.to_string()))?;
     let todo = p.specs.iter().filter(|s| !res.has(&s.key)).count();
+    if todo > 0 {
+        // The folder's list of machines, as `bench` keeps it.
+        machine::note(&p.dir, &Machine::this(), res.records.len())
+            .map_err(|e| io(e.to_string()))?;
+    }
     let mut driver = PyDriver {
         adapter,
         camera,

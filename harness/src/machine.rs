@@ -1,0 +1,194 @@
+//! The machines a results folder's episodes were driven on.
+//!
+//! A run's episodes are reproducible bit for bit on one machine, but a
+//! network's arithmetic is not the same on every CPU: libtorch (oneDNN)
+//! picks its kernels by the instruction set — AVX2, AVX-512, AVX-512-BF16,
+//! AMX — and their sums round differently in the last bits, which a closed
+//! loop can grow into another ending. A folder resumed over several
+//! sessions can so hold episodes of several CPUs, and nothing in the
+//! records says so (this project once took one session's AVX-512 machine
+//! for an AVX2 one). So each folder lists the machines that drove into it
+//! (`machines.txt`, one line each, first seen first), and a run that adds
+//! a second machine to a folder says so. The list is rewritten whole
+//! (temp file, then rename), so shards starting on two new machines at
+//! the same moment can each keep only their own line; a later run on
+//! either adds the missing one back.
+
+use std::path::{Path, PathBuf};
+
+/// The file in a results folder that lists the machines that wrote it.
+pub const FILE: &str = "machines.txt";
+
+/// The instruction-set extensions, as `/proc/cpuinfo` names them, that
+/// change which kernels a network runs with (in this order in the line).
+const KERNEL_ISA: [&str; 6] = [
+    "avx2",
+    "fma",
+    "avx512f",
+    "avx512_vnni",
+    "avx512_bf16",
+    "amx_bf16",
+];
+
+/// What a run knows of its machine: enough to tell apart CPUs whose
+/// network kernels may round differently.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Machine {
+    /// The CPU's model name, or the architecture where none is listed.
+    pub cpu: String,
+    /// `cpu family` and `model` where listed: virtual machines name
+    /// different generations of one vendor's CPUs alike ("AMD EPYC").
+    pub family_model: Option<(String, String)>,
+    /// Logical cores this process may use.
+    pub cores: usize,
+    /// Which of [`KERNEL_ISA`] the CPU lists.
+    pub isa: Vec<&'static str>,
+}
+
+impl Machine {
+    /// This machine (Linux: from `/proc/cpuinfo`; elsewhere the
+    /// architecture's name only).
+    pub fn this() -> Self {
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let text = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
+        Self::from_cpuinfo(&text, cores)
+    }
+
+    /// The machine a `/proc/cpuinfo` text describes (its first processor;
+    /// an empty or foreign text gives the architecture's name).
+    pub fn from_cpuinfo(text: &str, cores: usize) -> Self {
+        let field = |name: &str| {
+            text.lines().find_map(|l| {
+                let (key, value) = l.split_once(':')?;
+                (key.trim() == name).then(|| value.trim().to_string())
+            })
+        };
+        let flags = field("flags").unwrap_or_default();
+        let listed: Vec<&str> = flags.split_whitespace().collect();
+        Self {
+            cpu: field("model name").unwrap_or_else(|| std::env::consts::ARCH.to_string()),
+            family_model: field("cpu family").zip(field("model")),
+            cores,
+            isa: KERNEL_ISA
+                .into_iter()
+                .filter(|f| listed.contains(f))
+                .collect(),
+        }
+    }
+}
+
+impl std::fmt::Display for Machine {
+    /// One line: `AMD EPYC (family 25, model 17), 2 cores, avx2 fma avx512f`.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}", self.cpu)?;
+        if let Some((family, model)) = &self.family_model {
+            write!(f, " (family {family}, model {model})")?;
+        }
+        write!(f, ", {} cores", self.cores)?;
+        if self.isa.is_empty() {
+            write!(f, ", none of {}", KERNEL_ISA.join(" "))
+        } else {
+            write!(f, ", {}", self.isa.join(" "))
+        }
+    }
+}
+
+/// A machines list that cannot be read or written.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}: {1}")]
+pub struct MachinesError(PathBuf, #[source] std::io::Error);
+
+/// Adds `machine` to the list of the results folder `dir` unless it is
+/// there, and returns the machines listed before it when it was added
+/// (empty when it was listed already or the list is new). A folder that
+/// holds `recorded` episodes but no list yet gets a first line saying
+/// that their machines are not known, so the list never claims them.
+pub fn note(dir: &Path, machine: &Machine, recorded: usize) -> Result<Vec<String>, MachinesError> {
+    let path = dir.join(FILE);
+    let text = match std::fs::read_to_string(&path) {
+        Ok(text) => text,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => String::new(),
+        Err(e) => return Err(MachinesError(path, e)),
+    };
+    let line = machine.to_string();
+    let mut listed: Vec<String> = text
+        .lines()
+        .map(str::trim)
+        .filter(|l| !l.is_empty())
+        .map(String::from)
+        .collect();
+    if listed.contains(&line) {
+        return Ok(Vec::new());
+    }
+    if listed.is_empty() && recorded > 0 {
+        listed.push(format!(
+            "not known: the {recorded} episodes recorded before machines were listed"
+        ));
+    }
+    let before = listed.clone();
+    listed.push(line);
+    let body = format!("{}\n", listed.join("\n"));
+    std::fs::create_dir_all(dir).map_err(|e| MachinesError(dir.to_path_buf(), e))?;
+    sim::fsutil::write_atomic(&path, body.as_bytes()).map_err(|e| MachinesError(path, e))?;
+    Ok(before)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const ZEN4: &str = "processor\t: 0\nvendor_id\t: AuthenticAMD\ncpu family\t: 25\n\
+        model\t\t: 17\nmodel name\t: AMD EPYC\nflags\t\t: fpu sse avx2 fma avx512f \
+        avx512_bf16 avx512_vnni\n\nprocessor\t: 1\nmodel name\t: AMD EPYC\n";
+
+    #[test]
+    fn cpuinfo_gives_the_model_and_the_kernel_extensions_in_a_fixed_order() {
+        let m = Machine::from_cpuinfo(ZEN4, 2);
+        assert_eq!(
+            m.to_string(),
+            "AMD EPYC (family 25, model 17), 2 cores, avx2 fma avx512f avx512_vnni avx512_bf16"
+        );
+    }
+
+    #[test]
+    fn a_machine_without_cpuinfo_is_named_by_its_architecture() {
+        let m = Machine::from_cpuinfo("", 4);
+        assert_eq!(m.cpu, std::env::consts::ARCH);
+        assert!(
+            m.to_string()
+                .ends_with("4 cores, none of avx2 fma avx512f avx512_vnni avx512_bf16 amx_bf16")
+        );
+    }
+
+    #[test]
+    fn a_folder_lists_each_machine_once_and_a_second_one_is_reported() {
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path().join("nocrash/sam");
+        let zen4 = Machine::from_cpuinfo(ZEN4, 2);
+        let avx2 = Machine::from_cpuinfo("model name\t: AMD EPYC\nflags\t: avx2 fma\n", 2);
+        assert!(note(&dir, &zen4, 0).unwrap().is_empty());
+        assert!(note(&dir, &zen4, 5).unwrap().is_empty());
+        assert_eq!(note(&dir, &avx2, 9).unwrap(), vec![zen4.to_string()]);
+        let text = std::fs::read_to_string(dir.join(FILE)).unwrap();
+        assert_eq!(text, format!("{zen4}\n{avx2}\n"));
+    }
+
+    #[test]
+    fn episodes_recorded_before_the_list_are_not_claimed_for_this_machine() {
+        let tmp = tempfile::tempdir().unwrap();
+        let zen4 = Machine::from_cpuinfo(ZEN4, 2);
+        let before = note(tmp.path(), &zen4, 662).unwrap();
+        let unknown = "not known: the 662 episodes recorded before machines were listed";
+        assert_eq!(before, vec![unknown.to_string()]);
+        let text = std::fs::read_to_string(tmp.path().join(FILE)).unwrap();
+        assert_eq!(text, format!("{unknown}\n{zen4}\n"));
+    }
+
+    #[test]
+    fn an_unreadable_list_is_an_error_naming_it() {
+        let tmp = tempfile::tempdir().unwrap();
+        std::fs::create_dir_all(tmp.path().join(FILE)).unwrap();
+        let err = note(tmp.path(), &Machine::from_cpuinfo("", 1), 0).unwrap_err();
+        assert!(err.to_string().contains(FILE), "{err}");
+    }
+}
