@@ -198,9 +198,8 @@ struct Job {
     results: Results,
     /// Episodes of `specs` not recorded yet.
     todo: usize,
-    /// Cores of this machine: the default for workers and batched threads.
-    cores: usize,
-    /// The machine, for the log and the folder's list of machines.
+    /// The machine, for the log and the folder's list of machines; its
+    /// cores are the default for workers and batched threads.
     machine: Machine,
     /// Episodes run in parallel.
     workers: usize,
@@ -224,8 +223,7 @@ fn prepare(name: &str, a: &RunArgs) -> Result<Job> {
     if todo > 0 {
         note_machine(&dir, &machine, a, results.records.len())?;
     }
-    let cores = machine.cores;
-    let workers = a.workers.unwrap_or(cores);
+    let workers = a.workers.unwrap_or(machine.cores);
     Ok(Job {
         suite,
         wanted,
@@ -235,7 +233,6 @@ fn prepare(name: &str, a: &RunArgs) -> Result<Job> {
         dir,
         results,
         todo,
-        cores,
         machine,
         workers,
         batch,
@@ -388,7 +385,7 @@ fn run_episodes(a: &RunArgs, job: &Job) -> Result<(Option<lockstep::Timings>, f6
 /// Drives the episodes side by side, one batched network call per frame
 /// on all cores (unless `--threads`): the fast path for networks.
 fn run_lockstep(a: &RunArgs, job: &Job, run: &Run) -> Result<lockstep::Timings> {
-    let threads = a.threads.unwrap_or(job.cores as i32);
+    let threads = a.threads.unwrap_or(job.machine.cores as i32);
     let mut driver = a
         .driver
         .build_batched(job.batch, threads, job.bf16)
