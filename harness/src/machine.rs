@@ -16,82 +16,10 @@
 
 use std::path::{Path, PathBuf};
 
+pub use ::machine::Machine;
+
 /// The file in a results folder that lists the machines that wrote it.
 pub const FILE: &str = "machines.txt";
-
-/// The instruction-set extensions, as `/proc/cpuinfo` names them, that
-/// change which kernels a network runs with (in this order in the line).
-const KERNEL_ISA: [&str; 6] = [
-    "avx2",
-    "fma",
-    "avx512f",
-    "avx512_vnni",
-    "avx512_bf16",
-    "amx_bf16",
-];
-
-/// What a run knows of its machine: enough to tell apart CPUs whose
-/// network kernels may round differently.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct Machine {
-    /// The CPU's model name, or the architecture where none is listed.
-    pub cpu: String,
-    /// `cpu family` and `model` where listed: virtual machines name
-    /// different generations of one vendor's CPUs alike ("AMD EPYC").
-    pub family_model: Option<(String, String)>,
-    /// Logical cores this process may use.
-    pub cores: usize,
-    /// Which of [`KERNEL_ISA`] the CPU lists.
-    pub isa: Vec<&'static str>,
-}
-
-impl Machine {
-    /// This machine (Linux: from `/proc/cpuinfo`; elsewhere the
-    /// architecture's name only).
-    pub fn this() -> Self {
-        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-        let text = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
-        Self::from_cpuinfo(&text, cores)
-    }
-
-    /// The machine a `/proc/cpuinfo` text describes (its first processor;
-    /// an empty or foreign text gives the architecture's name).
-    pub fn from_cpuinfo(text: &str, cores: usize) -> Self {
-        let field = |name: &str| {
-            text.lines().find_map(|l| {
-                let (key, value) = l.split_once(':')?;
-                (key.trim() == name).then(|| value.trim().to_string())
-            })
-        };
-        let flags = field("flags").unwrap_or_default();
-        let listed: Vec<&str> = flags.split_whitespace().collect();
-        Self {
-            cpu: field("model name").unwrap_or_else(|| std::env::consts::ARCH.to_string()),
-            family_model: field("cpu family").zip(field("model")),
-            cores,
-            isa: KERNEL_ISA
-                .into_iter()
-                .filter(|f| listed.contains(f))
-                .collect(),
-        }
-    }
-}
-
-impl std::fmt::Display for Machine {
-    /// One line: `AMD EPYC (family 25, model 17), 2 cores, avx2 fma avx512f`.
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{}", self.cpu)?;
-        if let Some((family, model)) = &self.family_model {
-            write!(f, " (family {family}, model {model})")?;
-        }
-        write!(f, ", {} cores", self.cores)?;
-        if self.isa.is_empty() {
-            write!(f, ", none of {}", KERNEL_ISA.join(" "))
-        } else {
-            write!(f, ", {}", self.isa.join(" "))
-        }
-    }
-}
 
 /// A machines list that cannot be read or written.
 #[derive(Debug, thiserror::Error)]
@@ -140,25 +68,6 @@ mod tests {
     const ZEN4: &str = "processor\t: 0\nvendor_id\t: AuthenticAMD\ncpu family\t: 25\n\
         model\t\t: 17\nmodel name\t: AMD EPYC\nflags\t\t: fpu sse avx2 fma avx512f \
         avx512_bf16 avx512_vnni\n\nprocessor\t: 1\nmodel name\t: AMD EPYC\n";
-
-    #[test]
-    fn cpuinfo_gives_the_model_and_the_kernel_extensions_in_a_fixed_order() {
-        let m = Machine::from_cpuinfo(ZEN4, 2);
-        assert_eq!(
-            m.to_string(),
-            "AMD EPYC (family 25, model 17), 2 cores, avx2 fma avx512f avx512_vnni avx512_bf16"
-        );
-    }
-
-    #[test]
-    fn a_machine_without_cpuinfo_is_named_by_its_architecture() {
-        let m = Machine::from_cpuinfo("", 4);
-        assert_eq!(m.cpu, std::env::consts::ARCH);
-        assert!(
-            m.to_string()
-                .ends_with("4 cores, none of avx2 fma avx512f avx512_vnni avx512_bf16 amx_bf16")
-        );
-    }
 
     #[test]
     fn a_folder_lists_each_machine_once_and_a_second_one_is_reported() {

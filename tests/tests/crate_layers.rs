@@ -11,11 +11,12 @@ use std::path::Path;
 /// Workspace crates a crate may depend on (normal dependencies).
 const ALLOWED: &[(&str, &[&str])] = &[
     ("meter", &[]),
+    ("machine", &[]),
     ("fuzz", &[]),
     ("torch-link", &[]),
     ("sim", &["meter"]),
-    ("agent", &["sim", "meter"]),
-    ("harness", &["sim", "meter"]),
+    ("agent", &["sim", "meter", "machine"]),
+    ("harness", &["sim", "meter", "machine"]),
     ("bench", &["sim", "harness", "agent"]),
     ("python", &["sim", "harness"]),
     ("tests", &["sim"]),
@@ -24,6 +25,7 @@ const ALLOWED: &[(&str, &[&str])] = &[
 /// Names of the workspace crates, as the manifests spell them.
 const WORKSPACE: &[&str] = &[
     "meter",
+    "machine",
     "fuzz",
     "torch-link",
     "sim",

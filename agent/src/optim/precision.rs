@@ -27,7 +27,7 @@ impl Precision {
     /// an AVX2-only AMD EPYC (3.3 s against 0.47 s, squeeze, one thread) —
     /// and fp32 on CUDA, where mixed precision has not been measured.
     pub fn auto(device: tch::Device) -> Self {
-        if device == tch::Device::Cpu && cpu_has_fast_bf16() {
+        if device == tch::Device::Cpu && machine::Machine::this().has_fast_bf16() {
             Precision::Mixed
         } else {
             Precision::Fp32
@@ -35,34 +35,12 @@ impl Precision {
     }
 }
 
-/// Whether this machine's CPU computes in bfloat16 at speed (Linux:
-/// `/proc/cpuinfo` lists `amx_bf16` or `avx512_bf16`; elsewhere: no).
-pub fn cpu_has_fast_bf16() -> bool {
-    std::fs::read_to_string("/proc/cpuinfo").is_ok_and(|s| flags_say_fast_bf16(&s))
-}
-
-/// Whether the `flags` lines of a `/proc/cpuinfo` text name bfloat16
-/// hardware.
-pub fn flags_say_fast_bf16(cpuinfo: &str) -> bool {
-    cpuinfo.lines().filter(|l| l.starts_with("flags")).any(|l| {
-        l.split_whitespace()
-            .any(|f| f == "amx_bf16" || f == "avx512_bf16")
-    })
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
 
     #[test]
-    fn bfloat16_hardware_is_read_from_the_flags_lines() {
-        let amd = "model name\t: AMD EPYC\nflags\t\t: fpu sse2 avx avx2 fma\n";
-        let xeon = "flags\t\t: avx512f avx512_bf16 amx_tile amx_bf16\n";
-        let only_elsewhere = "bugs\t\t: amx_bf16\nflags\t\t: avx2\n";
-        assert!(!flags_say_fast_bf16(amd));
-        assert!(flags_say_fast_bf16(xeon));
-        assert!(!flags_say_fast_bf16(only_elsewhere));
-        assert!(!flags_say_fast_bf16("flags : avx512_bf16x\n"));
+    fn cuda_trains_in_fp32() {
         assert_eq!(Precision::auto(tch::Device::Cuda(0)), Precision::Fp32);
     }
 }
