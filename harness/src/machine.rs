@@ -65,16 +65,22 @@ pub fn note(dir: &Path, machine: &Machine, recorded: usize) -> Result<Vec<String
 mod tests {
     use super::*;
 
-    const ZEN4: &str = "processor\t: 0\nvendor_id\t: AuthenticAMD\ncpu family\t: 25\n\
-        model\t\t: 17\nmodel name\t: AMD EPYC\nflags\t\t: fpu sse avx2 fma avx512f \
-        avx512_bf16 avx512_vnni\n\nprocessor\t: 1\nmodel name\t: AMD EPYC\n";
+    /// A 2-core AMD EPYC with the given kernel extensions.
+    fn epyc(isa: &[&'static str]) -> Machine {
+        Machine {
+            cpu: "AMD EPYC".into(),
+            family_model: Some(("25".into(), "17".into())),
+            cores: 2,
+            isa: isa.to_vec(),
+        }
+    }
 
     #[test]
     fn a_folder_lists_each_machine_once_and_a_second_one_is_reported() {
         let tmp = tempfile::tempdir().unwrap();
         let dir = tmp.path().join("nocrash/sam");
-        let zen4 = Machine::from_cpuinfo(ZEN4, 2);
-        let avx2 = Machine::from_cpuinfo("model name\t: AMD EPYC\nflags\t: avx2 fma\n", 2);
+        let zen4 = epyc(&["avx2", "fma", "avx512f", "avx512_bf16"]);
+        let avx2 = epyc(&["avx2", "fma"]);
         assert!(note(&dir, &zen4, 0).unwrap().is_empty());
         assert!(note(&dir, &zen4, 5).unwrap().is_empty());
         assert_eq!(note(&dir, &avx2, 9).unwrap(), vec![zen4.to_string()]);
@@ -85,7 +91,7 @@ mod tests {
     #[test]
     fn episodes_recorded_before_the_list_are_not_claimed_for_this_machine() {
         let tmp = tempfile::tempdir().unwrap();
-        let zen4 = Machine::from_cpuinfo(ZEN4, 2);
+        let zen4 = epyc(&["avx2", "fma", "avx512f", "avx512_bf16"]);
         let before = note(tmp.path(), &zen4, 662).unwrap();
         let unknown = "not known: the 662 episodes recorded before machines were listed";
         assert_eq!(before, vec![unknown.to_string()]);
@@ -97,7 +103,7 @@ mod tests {
     fn an_unreadable_list_is_an_error_naming_it() {
         let tmp = tempfile::tempdir().unwrap();
         std::fs::create_dir_all(tmp.path().join(FILE)).unwrap();
-        let err = note(tmp.path(), &Machine::from_cpuinfo("", 1), 0).unwrap_err();
+        let err = note(tmp.path(), &epyc(&[]), 0).unwrap_err();
         assert!(err.to_string().contains(FILE), "{err}");
     }
 }
