@@ -74,7 +74,7 @@ enum Cmd {
     /// well a mimic network's intentions embedding matches the squeeze
     /// network's there.
     Probe {
-        /// Networks: shipped names (squeeze, sam, sam-nm) or run
+        /// Networks: shipped names (squeeze, sam, sam-nm, cilrs) or run
         /// directories; a squeeze network among them is the reference for
         /// the intentions embedding.
         #[arg(required = true)]
@@ -112,7 +112,7 @@ enum Cmd {
     /// frames of a dataset picked by situation; one PNG, a row per frame
     /// (camera, segmentation, a map per network backbone).
     Saliency {
-        /// Networks: shipped names (squeeze, sam, sam-nm) or run
+        /// Networks: shipped names (squeeze, sam, sam-nm, cilrs) or run
         /// directories.
         nets: Vec<String>,
         /// More networks, as `--run RUN` (the same as listing them).
@@ -568,7 +568,7 @@ fn saliency_cmd(
 ) -> Result<()> {
     use agent::probe::Situation;
     if nets.is_empty() {
-        bail!("name at least one network (squeeze, sam, sam-nm or a run directory)");
+        bail!("name at least one network (squeeze, sam, sam-nm, cilrs or a run directory)");
     }
     let want = match &pick.situation {
         None => None,

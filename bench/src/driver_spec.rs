@@ -33,10 +33,11 @@ pub enum DriverSpec {
 
 /// The shipped networks the benchmark drives by name: (name, kind, folder
 /// under `models/`).
-pub const SHIPPED: [(&str, &str, &str); 3] = [
+pub const SHIPPED: [(&str, &str, &str); 4] = [
     ("squeeze", "squeeze", "squeeze-cpu"),
     ("sam", "mimic", "sam-cpu"),
     ("sam-nm", "sam-nm", "sam-nm-cpu"),
+    ("cilrs", "cilrs", "cilrs-cpu"),
 ];
 
 impl std::str::FromStr for DriverSpec {
@@ -89,7 +90,7 @@ impl std::str::FromStr for DriverSpec {
                 })
             }
             _ => Err(format!(
-                "unknown driver '{s}': expected expert, a shipped network (squeeze, sam, sam-nm), squeeze:RUN_DIR, mimic:RUN_DIR, sam-nm:RUN_DIR, cilrs:RUN_DIR, control-mimic:RUN_DIR, res-nm:RUN_DIR, multi-task:RUN_DIR, two-stage:PERCEPTION_RUN+SQUEEZE_RUN or net:RUN_DIR (optionally @stale, @best or @last)"
+                "unknown driver '{s}': expected expert, a shipped network (squeeze, sam, sam-nm, cilrs), squeeze:RUN_DIR, mimic:RUN_DIR, sam-nm:RUN_DIR, cilrs:RUN_DIR, control-mimic:RUN_DIR, res-nm:RUN_DIR, multi-task:RUN_DIR, two-stage:PERCEPTION_RUN+SQUEEZE_RUN or net:RUN_DIR (optionally @stale, @best or @last)"
             )),
         }
     }

@@ -2,8 +2,10 @@
 //! NoCrash route (Training, Empty, route 3, 155 m): the squeeze network and
 //! SAM to the goal (SAM reached it in all 12 of its benchmark episodes of
 //! this route, 4 weathers × 3 repetitions). SAM-NM does not drive it (it
-//! stands at the start in all 12: README, "Reproducing SAM"), so for it this
-//! test holds only what it does now: the file loads by name and the
+//! stands at the start in all 12: README, "Reproducing SAM"), nor does
+//! CILRS (it stands there too, in all 4 episodes of its first repetition:
+//! README, "The other methods and the ablations"), so for those two this
+//! test holds only what they do now: the file loads by name and the
 //! episode runs to its end without an error.
 
 use bench::driver_spec::{DriverSpec, SHIPPED};
@@ -12,7 +14,7 @@ use bench::runner::{self, Filter, Run};
 use bench::suite::Suite;
 
 /// The shipped networks measured to reach this route's goal (add SAM-NM
-/// here once it drives).
+/// and CILRS here once they drive).
 const REACHES_GOAL: [&str; 2] = ["squeeze", "sam"];
 
 #[test]
