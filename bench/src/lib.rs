@@ -8,6 +8,6 @@
 
 pub mod driver_spec;
 pub use harness::{
-    comparison, episode, identity, judge, lead_map, lockstep, machine, pairs, progress, published,
-    record, report, runner, shard, suite, table, tape, video,
+    comparison, episode, folder, identity, judge, lead_map, lockstep, machine, pairs, progress,
+    published, record, report, runner, shard, suite, table, tape, video,
 };

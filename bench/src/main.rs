@@ -7,13 +7,14 @@ use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use bench::driver_spec::DriverSpec;
+use bench::folder;
 use bench::identity;
 use bench::lockstep;
 use bench::machine::{self, Machine};
 use bench::progress::Progress;
 use bench::record::{EpisodeKey, EpisodeRecord, EpisodeSpec, Results};
 use bench::report;
-use bench::runner::{self, Filter, Run};
+use bench::runner::{self, Filter, Run, Underway};
 use bench::shard::{self, Shard};
 use bench::suite::Suite;
 use bench::table::Score;
@@ -214,14 +215,27 @@ fn prepare(name: &str, a: &RunArgs) -> Result<Job> {
     a.driver.check().map_err(anyhow::Error::msg)?;
     let (wanted, specs) = plan_episodes(&suite, a)?;
     let (bf16, driver_name) = driver_name(a)?;
-    let dir = a.results.join(name).join(&driver_name);
-    let results = shard::open_results(&dir, a.shard)?;
-    let todo = specs.iter().filter(|s| !results.has(&s.key)).count();
-    settle_identity(&dir, a, !results.records.is_empty() || todo < specs.len())?;
     let batch = batch_size(a, bf16)?;
+    let dir = a.results.join(name).join(&driver_name);
+    let identity = a.driver.identity().map_err(anyhow::Error::msg)?;
     let machine = Machine::this();
-    if todo > 0 {
-        note_machine(&dir, &machine, a, results.records.len())?;
+    let folder = folder::open(&dir, a.shard, &specs, &identity, &machine)?;
+    if folder.settled == identity::Settled::Adopted {
+        eprintln!(
+            "{}: no record of which driver wrote its episodes; taken to be this one ({identity}), \
+             and recorded in {}",
+            dir.display(),
+            identity::FILE
+        );
+    }
+    if !folder.machines_before.is_empty() && a.driver.is_network() {
+        eprintln!(
+            "{}: its episodes so far were driven on\n  {}\nand this run drives on\n  {machine}\n\
+             (a network's episodes can differ between CPUs; listed in {})",
+            dir.display(),
+            folder.machines_before.join("\n  "),
+            machine::FILE
+        );
     }
     let workers = a.workers.unwrap_or(machine.cores);
     Ok(Job {
@@ -231,45 +245,12 @@ fn prepare(name: &str, a: &RunArgs) -> Result<Job> {
         bf16,
         driver_name,
         dir,
-        results,
-        todo,
+        results: folder.results,
+        todo: folder.todo,
         machine,
         workers,
         batch,
     })
-}
-
-/// Refuses a results folder that another driver of the same name wrote
-/// (other weights behind `sam`, a run trained on), so that a resumed run
-/// never mixes two drivers' episodes in one table.
-fn settle_identity(dir: &Path, a: &RunArgs, has_records: bool) -> Result<()> {
-    let identity = a.driver.identity().map_err(anyhow::Error::msg)?;
-    if identity::settle(dir, &identity, has_records)? == identity::Settled::Adopted {
-        eprintln!(
-            "{}: no record of which driver wrote its episodes; taken to be this one ({identity}), \
-             and recorded in {}",
-            dir.display(),
-            identity::FILE
-        );
-    }
-    Ok(())
-}
-
-/// Lists this machine in the results folder before it drives there, and
-/// says so when the folder's network episodes so far came from others:
-/// their arithmetic may differ in the last bits (`harness::machine`).
-fn note_machine(dir: &Path, machine: &Machine, a: &RunArgs, recorded: usize) -> Result<()> {
-    let before = machine::note(dir, machine, recorded)?;
-    if !before.is_empty() && a.driver.is_network() {
-        eprintln!(
-            "{}: its episodes so far were driven on\n  {}\nand this run drives on\n  {machine}\n\
-             (a network's episodes can differ between CPUs; listed in {})",
-            dir.display(),
-            before.join("\n  "),
-            machine::FILE
-        );
-    }
-    Ok(())
 }
 
 /// The suite to run: `--suite`'s file when given, else the built-in one.
@@ -368,8 +349,8 @@ fn run_episodes(a: &RunArgs, job: &Job) -> Result<(Option<lockstep::Timings>, f6
         Run::new(&job.specs, &job.suite, &job.results, job.workers).videos(a.videos, &video_dir);
     let progress = Progress::new(&job.suite.name, &run)?;
     let on_done = |r: &EpisodeRecord| progress.done(r);
-    let on_driven = |s: f64| progress.driven(s);
-    let run = run.on_done(&on_done).on_driven(&on_driven);
+    let on_underway = |u: &[Underway<'_>]| progress.underway(u);
+    let run = run.on_done(&on_done).on_underway(&on_underway);
     let t0 = Instant::now();
     let timings = if job.batch > 1 {
         run_lockstep(a, job, &run).map(Some)

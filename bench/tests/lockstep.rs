@@ -172,14 +172,15 @@ fn a_network_in_lockstep_writes_the_same_results_twice() {
     assert_eq!(run("b.jsonl"), first);
 }
 
-/// Both runners feed a run's progress meter: every episode counts its
-/// time budget once (what it drove, then what it left undriven; one that
-/// ran past its timeout, the frame it drove past it too), so the meter
-/// ends at `Run::budget_s`; the lockstep runner counts while it drives,
-/// every round, not only as episodes end.
+/// Both runners feed a run's progress meter: every episode counts what
+/// it drove once, so the meter ends at the records' simulated time, and
+/// its estimate of the whole comes down from the budget to that; the
+/// lockstep runner reports the episodes under way every round, not only
+/// as they end.
 #[test]
-fn progress_counts_each_episodes_budget_once_in_both_runners() {
+fn progress_counts_what_each_episode_drove_once_in_both_runners() {
     use bench::progress::Progress;
+    use bench::runner::Underway;
     use std::sync::atomic::{AtomicUsize, Ordering};
 
     let suite = Suite::named("nocrash").unwrap();
@@ -193,11 +194,11 @@ fn progress_counts_each_episodes_budget_once_in_both_runners() {
         let progress = Progress::with_meter(meter::Meter::hidden(), budget, specs.len());
         let calls = AtomicUsize::new(0);
         let on_done = |r: &EpisodeRecord| progress.done(r);
-        let on_driven = |s: f64| {
+        let on_underway = |u: &[Underway<'_>]| {
             calls.fetch_add(1, Ordering::Relaxed);
-            progress.driven(s);
+            progress.underway(u);
         };
-        let run = run.on_done(&on_done).on_driven(&on_driven);
+        let run = run.on_done(&on_done).on_underway(&on_underway);
         if batch == 1 {
             runner::run(&run, &|| DriverSpec::Expert.build(1)).unwrap();
         } else {
@@ -208,22 +209,26 @@ fn progress_counts_each_episodes_budget_once_in_both_runners() {
         assert_eq!(recs.len(), 3);
         let timeouts: f64 = recs.iter().map(|r| r.timeout_s).sum();
         assert!((budget - timeouts).abs() < 1e-9, "{budget} vs {timeouts}");
-        // Some episode ended well before its timeout, so the undriven part
-        // is tested too.
+        // Some episode ended well before its timeout, so the estimate had
+        // to come down from the budget.
         assert!(recs.iter().any(|r| r.time_s < r.timeout_s - 10.0));
-        // An episode past its timeout drove one frame more than its budget.
-        let counted: f64 = recs.iter().map(|r| r.timeout_s.max(r.time_s)).sum();
+        let driven: f64 = recs.iter().map(|r| r.time_s).sum();
         let state = progress.state();
         assert!(
-            (state.counted_s - counted).abs() < 1e-6,
-            "batch {batch}: counted {} of {counted}",
-            state.counted_s
+            (state.driven_s - driven).abs() < 1e-6,
+            "batch {batch}: driven {} of {driven}",
+            state.driven_s
+        );
+        assert!(
+            (state.expected_s - driven).abs() < 1e-6,
+            "batch {batch}: expected {} at the end, driven {driven}",
+            state.expected_s
         );
         let successes = recs.iter().filter(|r| r.success).count();
         assert_eq!((state.episodes, state.successes), (3, successes));
         let calls = calls.into_inner();
         if batch == 1 {
-            assert_eq!(calls, 3);
+            assert_eq!(calls, 0);
         } else {
             assert!(calls > 100, "{calls} calls");
         }

@@ -17,9 +17,14 @@
 //!   worker.
 //! - [`lockstep`]: episodes side by side in batch slots, one batched
 //!   driver call per frame (how networks are benchmarked).
-//! - [`progress`]: a run's meter, in simulated seconds of its episodes'
-//!   time budget (it moves every round, not only when episodes end).
+//! - [`progress`]: a run's meter, in simulated seconds driven out of
+//!   those expected (it moves every round, not only when episodes end).
+//! - [`survival`]: how much of its budget an episode is expected to drive
+//!   (Kaplan–Meier over the run's episodes so far), for that meter.
 //! - [`record`]: `episodes.jsonl`, appended per episode, resumable.
+//! - [`folder`]: a results folder opened to drive into (records so far,
+//!   identity checked, machine listed), for `bench` and the Python
+//!   package alike.
 //! - [`identity`]: which driver wrote a results folder, so that a resumed
 //!   run never mixes two drivers' episodes under one name.
 //! - [`machine`]: the machines (CPU, instruction sets) that drove a
@@ -42,6 +47,7 @@
 
 pub mod comparison;
 pub mod episode;
+pub mod folder;
 pub mod identity;
 /// The judge lives in `sim` (one verdict for every runner); re-exported
 /// here, where the benchmarks' code names it.
@@ -57,6 +63,7 @@ pub mod report;
 pub mod runner;
 pub mod shard;
 pub mod suite;
+pub mod survival;
 pub mod table;
 pub mod tape;
 pub mod video;

@@ -30,7 +30,7 @@ use sim::world::Control;
 
 use crate::episode::{Assets, RunError, Running};
 use crate::record::{EpisodeRecord, EpisodeSpec, Results};
-use crate::runner::Run;
+use crate::runner::{Run, Underway};
 use crate::suite::Suite;
 use crate::tape::Tape;
 use crate::video::Videos;
@@ -236,7 +236,7 @@ pub fn run(run: &Run, batch: usize, driver: &mut dyn BatchDriver) -> Result<Timi
         videos,
         video_dir,
         on_done,
-        on_driven,
+        on_underway,
     } = *run;
     let mut queue = run.pending();
     let mut total = Timings::default();
@@ -285,7 +285,7 @@ pub fn run(run: &Run, batch: usize, driver: &mut dyn BatchDriver) -> Result<Timi
             total.add(p);
         }
         if stepped > 0 {
-            on_driven(stepped as f64 * sim::world::FRAME_DT);
+            on_underway(&underway(&pool));
         }
         total.rounds += 1;
         collect(&mut pool, results, on_done)?;
@@ -353,6 +353,19 @@ fn round(pool: &mut [Worker], sh: &Shared) -> Result<Vec<Timings>, RunError> {
         (mine, others)
     });
     std::iter::once(mine).chain(others).collect()
+}
+
+/// The episodes still under way, with how far each has driven.
+fn underway(pool: &[Worker]) -> Vec<Underway<'_>> {
+    pool.iter()
+        .flat_map(|w| &w.slots)
+        .filter_map(|s| s.run.as_ref())
+        .map(|r| Underway {
+            key: &r.spec.key,
+            time_s: r.ep().world().time(),
+            timeout_s: r.judged.rules().timeout_s,
+        })
+        .collect()
 }
 
 /// Appends the records of episodes that just ended, in slot order.

@@ -1,98 +1,145 @@
-//! A run's progress, counted in simulated seconds of its episodes' time
-//! budget.
+//! A run's progress, counted in simulated seconds driven, out of the
+//! seconds its episodes are expected to drive.
 //!
 //! Counting finished episodes alone, a learned driver's run said nothing
 //! useful for its first hour: its episodes start longest first, 32 at a
 //! time, and most run to their timeouts of several simulated minutes, so
 //! the log read "0.0 episodes/s" with ETAs of 15–56 hours for a run of
-//! about 3.5. The budget (the sum of the timeouts) moves every lockstep
-//! round, with the time driven as it is driven, and jumps by what an
-//! episode that ends early leaves undriven. So its rate is budget per
-//! second, more than the real-time factor by those jumps.
+//! about 3.5. Counting the time budget (the sum of the timeouts), with an
+//! episode that ends early crediting what it left undriven at once, the
+//! ETA of a driver that often crashes early read half of what the run
+//! took: the early ends made the rate look high, and what was left were
+//! the episodes that run to their timeouts.
+//!
+//! So the meter counts only what is driven, which wall time follows, and
+//! its length is what the run is expected to drive in all: what it has
+//! driven, plus, for each episode under way and each not started, the
+//! share of its budget that episodes are expected to drive from where it
+//! stands ([`crate::survival`], Kaplan–Meier over the shares driven so
+//! far). The length shrinks as episodes end early; once every episode
+//! has ended it is what was driven.
 
+use std::collections::BTreeMap;
 use std::sync::Mutex;
 
 use meter::Meter;
 
 use crate::episode::RunError;
-use crate::record::EpisodeRecord;
-use crate::runner::Run;
+use crate::judge::End;
+use crate::record::{EpisodeKey, EpisodeRecord};
+use crate::runner::{Run, Underway};
+use crate::survival::Survival;
 
-/// The meter and tallies of one run; feed it through [`Progress::driven`]
-/// (`Run::on_driven`) and [`Progress::done`] (`Run::on_done`).
+/// The meter and tallies of one run; feed it through
+/// [`Progress::underway`] (`Run::on_underway`) and [`Progress::done`]
+/// (`Run::on_done`).
 pub struct Progress {
     meter: Meter,
     budget_s: f64,
     /// Episodes to run.
     todo: usize,
-    state: Mutex<State>,
+    state: Mutex<Counted>,
 }
 
-/// What has been counted so far.
+/// What has been counted so far, as a snapshot.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct State {
-    /// Simulated seconds of the budget: driven, or left undriven by
-    /// episodes that ended early.
-    pub counted_s: f64,
+    /// Simulated seconds driven.
+    pub driven_s: f64,
+    /// Simulated seconds the run is expected to drive in all (the meter's
+    /// length).
+    pub expected_s: f64,
     /// Episodes finished.
     pub episodes: usize,
     /// Of them, successes.
     pub successes: usize,
 }
 
+/// The counts behind a [`State`].
+#[derive(Default)]
+struct Counted {
+    state: State,
+    /// Episodes under way: (simulated time, timeout) of each.
+    under_way: BTreeMap<EpisodeKey, (f64, f64)>,
+    /// The share of its budget each episode that ended before its
+    /// timeout drove …
+    ended: Vec<f64>,
+    /// … and each that ran to its timeout (a share of 1).
+    lasted: Vec<f64>,
+    /// The finished episodes' budgets, summed.
+    ended_budget_s: f64,
+}
+
 impl Progress {
     /// A meter on stderr (a bar on a terminal, lines in a log) labelled
-    /// `label` over the budget of `run`'s episodes not yet recorded.
+    /// `label` over the episodes of `run` not yet recorded.
     pub fn new(label: &str, run: &Run) -> Result<Self, RunError> {
         let budget_s = run.budget_s()?;
         let meter = Meter::new(label, Self::length(budget_s), "sim-s");
         Ok(Self::with_meter(meter, budget_s, run.pending().len()))
     }
 
-    /// The same over `meter` (of length [`Progress::length`] of
-    /// `budget_s`), for `todo` episodes.
+    /// The same over `meter`, for `todo` episodes whose timeouts sum to
+    /// `budget_s`.
     pub fn with_meter(meter: Meter, budget_s: f64, todo: usize) -> Self {
+        let mut counted = Counted::default();
+        counted.state.expected_s = budget_s;
+        meter.set_length(Self::length(budget_s));
         Self {
             meter,
             budget_s,
             todo,
-            state: Mutex::new(State::default()),
+            state: Mutex::new(counted),
         }
     }
 
-    /// A meter's length for a budget of `budget_s`: rounded as positions
-    /// are, so that the last line reads the whole budget.
-    pub fn length(budget_s: f64) -> u64 {
-        budget_s.round() as u64
+    /// A meter's length (or position) for `s` simulated seconds: rounded,
+    /// so that the last line reads the whole of what was driven.
+    pub fn length(s: f64) -> u64 {
+        s.max(0.0).round() as u64
     }
 
-    /// `s` simulated seconds driven.
-    pub fn driven(&self, s: f64) {
-        let mut st = self.lock();
-        st.counted_s += s;
-        // An episode stepped past its timeout counts that last frame too,
-        // so the count can pass the budget by a frame per episode.
-        self.meter
-            .set_position(Self::length(st.counted_s.min(self.budget_s)));
+    /// The episodes under way after a round, each with how far it has
+    /// driven.
+    pub fn underway(&self, episodes: &[Underway<'_>]) {
+        let mut c = self.lock();
+        for e in episodes {
+            let was = match c.under_way.get_mut(e.key) {
+                Some(v) => std::mem::replace(v, (e.time_s, e.timeout_s)).0,
+                None => {
+                    c.under_way.insert(e.key.clone(), (e.time_s, e.timeout_s));
+                    0.0
+                }
+            };
+            c.state.driven_s += e.time_s - was;
+        }
+        self.show(&mut c);
     }
 
-    /// An episode finished: the tallies, and the rest of its budget.
+    /// An episode finished: the tallies, and what it drove since it was
+    /// last seen under way.
     pub fn done(&self, rec: &EpisodeRecord) {
-        let left = undriven_s(rec);
-        let mut st = self.lock();
-        st.episodes += 1;
-        st.successes += usize::from(rec.success);
+        let mut c = self.lock();
+        let was = c.under_way.remove(&rec.spec.key).map_or(0.0, |(t, _)| t);
+        c.state.driven_s += rec.time_s - was;
+        if rec.end == End::Timeout {
+            c.lasted.push(1.0);
+        } else {
+            c.ended.push(share(rec.time_s, rec.timeout_s).min(1.0));
+        }
+        c.ended_budget_s += rec.timeout_s;
+        c.state.episodes += 1;
+        c.state.successes += usize::from(rec.success);
         self.meter.set_message(format!(
             "{}/{} episodes, success {}/{}",
-            st.episodes, self.todo, st.successes, st.episodes
+            c.state.episodes, self.todo, c.state.successes, c.state.episodes
         ));
-        drop(st);
-        self.driven(left);
+        self.show(&mut c);
     }
 
     /// What has been counted so far.
     pub fn state(&self) -> State {
-        *self.lock()
+        self.lock().state
     }
 
     /// Ends the meter (a log gets its last line).
@@ -100,14 +147,158 @@ impl Progress {
         self.meter.finish();
     }
 
-    fn lock(&self) -> std::sync::MutexGuard<'_, State> {
+    /// Re-estimates the total and moves the meter.
+    fn show(&self, c: &mut Counted) {
+        c.state.expected_s = self.expected_s(c);
+        self.meter.set_length(Self::length(c.state.expected_s));
+        self.meter.set_position(Self::length(c.state.driven_s));
+    }
+
+    /// What has been driven, plus what the episodes under way and those
+    /// not started are expected to drive.
+    fn expected_s(&self, c: &Counted) -> f64 {
+        let shares: Vec<f64> = c.under_way.values().map(|&(t, b)| share(t, b)).collect();
+        let lasted: Vec<f64> = shares.iter().chain(&c.lasted).copied().collect();
+        let survival = Survival::fit(&c.ended, &lasted);
+        let (mut rest, mut started_s) = (0.0, c.ended_budget_s);
+        for (&(_, b), &x) in c.under_way.values().zip(&shares) {
+            rest += b * survival.expected_rest(x, 1.0);
+            started_s += b;
+        }
+        let unstarted_s = (self.budget_s - started_s).max(0.0);
+        c.state.driven_s + rest + unstarted_s * survival.expected_rest(0.0, 1.0)
+    }
+
+    fn lock(&self) -> std::sync::MutexGuard<'_, Counted> {
         self.state.lock().unwrap_or_else(|e| e.into_inner())
     }
 }
 
-/// The part of a finished episode's budget it did not drive (it reached
-/// the goal or failed before its timeout): with the time it drove, its
-/// whole timeout, so a meter over [`Run::budget_s`] ends at its total.
-pub fn undriven_s(rec: &EpisodeRecord) -> f64 {
-    (rec.timeout_s - rec.time_s).max(0.0)
+/// The share of its budget `timeout_s` that `time_s` is (a budget of
+/// nothing is used up).
+fn share(time_s: f64, timeout_s: f64) -> f64 {
+    if timeout_s > 0.0 {
+        time_s / timeout_s
+    } else {
+        1.0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A run of `n` episodes of 100 s budgets, driven `slots` at a time a
+    /// second per round, each ending at its share in `shares`; returns
+    /// (driven so far, expected in all) after every round, and the total
+    /// really driven.
+    fn simulate(shares: &[f64], slots: usize) -> (Vec<(f64, f64)>, f64) {
+        let keys: Vec<EpisodeKey> = (0..shares.len())
+            .map(|pose| EpisodeKey {
+                condition: "c".into(),
+                task: "t".into(),
+                weather: 1,
+                pose,
+                rep: 0,
+            })
+            .collect();
+        let budget = 100.0 * shares.len() as f64;
+        let p = Progress::with_meter(Meter::hidden(), budget, shares.len());
+        let mut live: Vec<(usize, f64)> = Vec::new();
+        let (mut next, mut trace) = (0, Vec::new());
+        loop {
+            while live.len() < slots && next < shares.len() {
+                live.push((next, 0.0));
+                next += 1;
+            }
+            if live.is_empty() {
+                break;
+            }
+            for (i, t) in live.iter_mut() {
+                *t = (*t + 1.0).min(100.0 * shares[*i]);
+            }
+            let (ended, going): (Vec<_>, Vec<_>) =
+                live.iter().partition(|(i, t)| *t >= 100.0 * shares[*i]);
+            let under: Vec<Underway> = going
+                .iter()
+                .map(|&&(i, t)| Underway {
+                    key: &keys[i],
+                    time_s: t,
+                    timeout_s: 100.0,
+                })
+                .collect();
+            p.underway(&under);
+            for &&(i, t) in &ended {
+                p.done(&record(&keys[i], t));
+            }
+            live.retain(|(i, t)| *t < 100.0 * shares[*i]);
+            let s = p.state();
+            trace.push((s.driven_s, s.expected_s));
+        }
+        let total = shares.iter().map(|x| 100.0 * x).sum();
+        (trace, total)
+    }
+
+    fn record(key: &EpisodeKey, time_s: f64) -> EpisodeRecord {
+        use crate::record::EpisodeSpec;
+        EpisodeRecord {
+            spec: EpisodeSpec {
+                key: key.clone(),
+                town: "Town01".into(),
+                start: 0,
+                goal: 1,
+                vehicles: 0,
+                pedestrians: 0,
+                seed: 0,
+            },
+            end: if time_s < 100.0 {
+                End::Success
+            } else {
+                End::Timeout
+            },
+            success: time_s < 100.0,
+            route_m: 100.0,
+            timeout_s: 100.0,
+            time_s,
+            initial_distance_m: 90.0,
+            final_distance_m: 1.0,
+            driven_km: 0.1,
+            counts: Default::default(),
+            intensity: Default::default(),
+        }
+    }
+
+    #[test]
+    fn the_meter_ends_at_what_was_driven() {
+        let shares = [0.3, 1.0, 0.05, 0.7, 1.0, 0.5];
+        let (trace, total) = simulate(&shares, 2);
+        let (driven, expected) = *trace.last().unwrap();
+        assert!((driven - total).abs() < 1e-9, "{driven} vs {total}");
+        assert!((expected - total).abs() < 1e-9, "{expected} vs {total}");
+        // Driven only grows; the estimate never falls below it.
+        assert!(trace.windows(2).all(|w| w[1].0 >= w[0].0));
+        assert!(trace.iter().all(|(d, e)| e >= d));
+    }
+
+    /// The case that made the budget-counting ETA run half short: half of
+    /// the episodes crash in their first seconds, half stand to their
+    /// timeouts, mixed in the queue. After a tenth of the run the
+    /// estimate of what is left is within 15 % of the truth (counting
+    /// budget, it would say half the remaining budget is done).
+    #[test]
+    fn early_crashes_do_not_make_the_rest_look_short() {
+        let shares: Vec<f64> = (0..64)
+            .map(|i| if i % 2 == 0 { 0.03 } else { 1.0 })
+            .collect();
+        let (trace, total) = simulate(&shares, 8);
+        let rounds = trace.len();
+        for &(driven, expected) in &trace[rounds / 10..rounds * 9 / 10] {
+            let left = total - driven;
+            let guess = expected - driven;
+            assert!(
+                (guess - left).abs() <= 0.15 * left,
+                "at {driven:.0} s of {total:.0}: {guess:.0} s left estimated, {left:.0} s true"
+            );
+        }
+    }
 }

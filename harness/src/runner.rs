@@ -137,18 +137,29 @@ pub struct Run<'a> {
     pub video_dir: &'a Path,
     /// Sees every finished record (progress, tallies).
     pub on_done: &'a (dyn Fn(&EpisodeRecord) + Sync),
-    /// Sees the simulated seconds driven, as they are driven: after each
-    /// lockstep round (its frames summed over its slots), or, one episode
-    /// per worker, each episode's time just before its record — so that
-    /// progress moves while long episodes run ([`crate::progress`]).
-    pub on_driven: &'a (dyn Fn(f64) + Sync),
+    /// Sees the episodes under way after each lockstep round, with how
+    /// far each has driven, so that progress moves while long episodes
+    /// run ([`crate::progress`]); the one-episode-per-worker runner tells
+    /// only `on_done`.
+    pub on_underway: &'a (dyn Fn(&[Underway<'_>]) + Sync),
+}
+
+/// An episode under way: how far it has driven of its time budget.
+#[derive(Clone, Copy, Debug)]
+pub struct Underway<'a> {
+    /// Which episode.
+    pub key: &'a EpisodeKey,
+    /// Simulated time so far, s.
+    pub time_s: f64,
+    /// Its time budget, s.
+    pub timeout_s: f64,
 }
 
 /// An `on_done` that does nothing.
 static IGNORE: &(dyn Fn(&EpisodeRecord) + Sync) = &|_| {};
 
-/// An `on_driven` that does nothing.
-static IGNORE_DRIVEN: &(dyn Fn(f64) + Sync) = &|_| {};
+/// An `on_underway` that does nothing.
+static IGNORE_UNDERWAY: &(dyn Fn(&[Underway<'_>]) + Sync) = &|_| {};
 
 impl<'a> Run<'a> {
     /// `specs` of `suite` on `workers` threads into `results`, without
@@ -167,7 +178,7 @@ impl<'a> Run<'a> {
             videos: Videos::None,
             video_dir: Path::new("."),
             on_done: IGNORE,
-            on_driven: IGNORE_DRIVEN,
+            on_underway: IGNORE_UNDERWAY,
         }
     }
 
@@ -185,9 +196,12 @@ impl<'a> Run<'a> {
         Self { on_done, ..self }
     }
 
-    /// With `on_driven` told the simulated seconds driven as they go.
-    pub fn on_driven(self, on_driven: &'a (dyn Fn(f64) + Sync)) -> Self {
-        Self { on_driven, ..self }
+    /// With `on_underway` told the episodes under way after each round.
+    pub fn on_underway(self, on_underway: &'a (dyn Fn(&[Underway<'_>]) + Sync)) -> Self {
+        Self {
+            on_underway,
+            ..self
+        }
     }
 
     /// The episodes not yet recorded, in plan order.
@@ -197,11 +211,9 @@ impl<'a> Run<'a> {
     }
 
     /// The simulated time the episodes not yet recorded are given: the
-    /// sum of their timeouts, what a progress meter fed by
-    /// [`Run::on_driven`] counts towards (an episode that ends early
-    /// leaves the rest of its budget undriven:
-    /// [`crate::progress::undriven_s`]). Loads only the towns those
-    /// episodes need, and nothing when none is left.
+    /// sum of their timeouts, the most a run can drive (what a progress
+    /// meter expects before any episode has ended). Loads only the towns
+    /// those episodes need, and nothing when none is left.
     pub fn budget_s(&self) -> Result<f64, RunError> {
         let pending: Vec<EpisodeSpec> = self.pending().into_iter().cloned().collect();
         if pending.is_empty() {
@@ -296,7 +308,6 @@ pub fn run(
                             if let Err(e) = run.results.append(&rec) {
                                 return fail(e.into());
                             }
-                            (run.on_driven)(rec.time_s);
                             (run.on_done)(&rec);
                         }
                         Err(e) => return fail(e),

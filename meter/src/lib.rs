@@ -109,6 +109,16 @@ impl Meter {
         }
     }
 
+    /// Changes the amount of work to `len` (for work whose total is an
+    /// estimate that improves as it goes).
+    pub fn set_length(&self, len: u64) {
+        match &self.out {
+            Out::Bar(b) => b.set_length(len),
+            Out::Lines(l) => update(l, |s| s.len = len),
+            Out::Hidden => {}
+        }
+    }
+
     /// Adds `n` units of work done.
     pub fn inc(&self, n: u64) {
         match &self.out {
@@ -380,6 +390,26 @@ mod tests {
         let text = buf.text();
         // No step done since the rebase: the 90 resumed steps give no rate.
         assert!(text.contains("0.0 steps/s, ETA ?"), "{text}");
+    }
+
+    #[test]
+    fn a_new_length_shows_in_the_next_line() {
+        let buf = Shared::default();
+        let m = Meter::lines(
+            "bench",
+            1000,
+            "sim-s",
+            Box::new(buf.clone()),
+            Duration::from_secs(3600),
+        );
+        m.set_position(50);
+        m.set_length(200);
+        m.finish();
+        assert!(
+            buf.text().starts_with("bench: 50/200 sim-s (25.0 %)"),
+            "{}",
+            buf.text()
+        );
     }
 
     #[test]

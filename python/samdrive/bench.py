@@ -26,6 +26,7 @@ slot ``slot`` starts an episode (``episode``: town, weather, start, goal,
 vehicles, pedestrians, seed) — where a per-episode memory is cleared.
 """
 
+import inspect
 import json
 import os
 
@@ -109,7 +110,7 @@ def _names(v):
 def run(policy, benchmark="nocrash", *, name="python", results="results",
         conditions=None, traffic=None, routes=None, reps=3, seed=0, batch=16,
         workers=None, batched=False, camera=True, privileged=False,
-        videos="failures", shard=None):
+        videos="failures", shard=None, identity=None):
     """Scores ``policy`` on ``benchmark`` (``nocrash``, ``traffic-light``,
     ``traffic-school``, ``corl2017`` or ``corl2017-sam``) as ``bench <benchmark> --driver``
     would, filing its episodes under ``results/<suite>/<name>/``.
@@ -123,6 +124,14 @@ def run(policy, benchmark="nocrash", *, name="python", results="results",
     ``rgb``/``segmentation``), ``privileged=True`` adds the expert's
     action as ``expert``, ``videos`` is ``none``, ``failures`` or ``all``,
     ``shard`` is ``"I/N"`` or ``"env"`` as for ``bench --shard``.
+
+    The folder records which driver wrote it (``driver.txt``) and refuses
+    a run of another under the same ``name``, so that a resumed run never
+    mixes two policies' episodes in one table: ``identity`` is that
+    driver's line, by default the policy's qualified name and whether it
+    sees the camera and the expert. Pass one that changes with what the
+    name does not say — a checkpoint's checksum — to have a folder of
+    other weights refused too.
 
     Returns a dict: ``episodes`` (run now), ``recorded`` (of the plan, in
     all), ``frames_per_s``, ``seconds``, ``dir`` and ``tables`` (the
@@ -140,11 +149,23 @@ def run(policy, benchmark="nocrash", *, name="python", results="results",
         routes = (int(routes[0]), int(routes[1]))
     if workers is None:
         workers = os.cpu_count() or 1
+    if identity is None:
+        identity = _identity(policy, camera, privileged)
     adapter = _Adapter(policy, batched, camera, privileged)
     return dict(_native.run_suite(
         adapter, _SUITES[benchmark], benchmark, str(name), str(results),
         _names(conditions), _names(traffic), routes, int(reps), int(seed),
-        int(workers), int(batch), bool(camera), bool(privileged), str(videos), shard))
+        int(workers), int(batch), bool(camera), bool(privileged), str(videos), shard,
+        " ".join(str(identity).split())))
+
+
+def _identity(policy, camera, privileged):
+    """A policy's default identity: ``python module.Qualname`` of the
+    function (or of the class of a callable object) and its inputs."""
+    target = policy if inspect.isroutine(policy) else type(policy)
+    module = getattr(target, "__module__", None) or "?"
+    name = getattr(target, "__qualname__", None) or type(target).__name__
+    return f"python {module}.{name} camera={bool(camera)} privileged={bool(privileged)}"
 
 
 def records(dir):

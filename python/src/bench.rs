@@ -14,12 +14,14 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use clap::ValueEnum;
+use harness::folder::{self, FolderError};
+use harness::identity::{IdentityError, Settled};
 use harness::lockstep;
-use harness::machine::{self, Machine};
+use harness::machine::Machine;
 use harness::progress::Progress;
 use harness::record::EpisodeRecord;
 use harness::report;
-use harness::runner::{self, Filter, Run};
+use harness::runner::{self, Filter, Run, Underway};
 use harness::shard::{self, Shard};
 use harness::suite::Suite;
 use harness::video::Videos;
@@ -228,11 +230,12 @@ fn plan(
 /// `samdrive.bench.run`), `batch` of them in lockstep on `workers`
 /// threads, filing records in `results/<suite>/<name>/` and the tables of
 /// `command` (`nocrash`, `traffic-light`, `traffic-school`, `corl2017`)
-/// beside them. Returns a dict: `episodes` run now, `frames_per_s`,
-/// `dir`, `tables` (markdown).
+/// beside them; `identity` is what the folder records as its driver (a
+/// folder another identity wrote is refused). Returns a dict: `episodes`
+/// run now, `frames_per_s`, `dir`, `tables` (markdown).
 #[pyfunction]
 #[pyo3(signature = (adapter, suite, command, name, results, conditions, traffic, routes,
-    reps, seed, workers, batch, camera, privileged, videos, shard))]
+    reps, seed, workers, batch, camera, privileged, videos, shard, identity))]
 #[allow(clippy::too_many_arguments)]
 pub fn run_suite<'py>(
     py: Python<'py>,
@@ -252,6 +255,7 @@ pub fn run_suite<'py>(
     privileged: bool,
     videos: &str,
     shard: Option<&str>,
+    identity: &str,
 ) -> PyResult<Bound<'py, PyDict>> {
     let bad = |m: String| PyValueError::new_err(m);
     let videos = Videos::from_str(videos, true)
@@ -268,14 +272,21 @@ pub fn run_suite<'py>(
     let p = plan(
         suite, command, name, dir, conditions, traffic, routes, reps, seed, part,
     )?;
-    let io = |e: String| pyo3::exceptions::PyIOError::new_err(e);
-    let res = shard::open_results(&p.dir, part).map_err(|e| io(e.to_string()))?;
-    let todo = p.specs.iter().filter(|s| !res.has(&s.key)).count();
-    if todo > 0 {
-        // The folder's list of machines, as `bench` keeps it.
-        machine::note(&p.dir, &Machine::this(), res.records.len())
-            .map_err(|e| io(e.to_string()))?;
+    // As `bench` opens it: another policy's folder under this name is
+    // refused, and this machine is listed.
+    let opened =
+        folder::open(&p.dir, part, &p.specs, identity, &Machine::this()).map_err(|e| match e {
+            FolderError::Identity(IdentityError::Other { .. }) => bad(e.to_string()),
+            e => pyo3::exceptions::PyIOError::new_err(e.to_string()),
+        })?;
+    if opened.settled == Settled::Adopted {
+        eprintln!(
+            "{}: no record of which driver wrote its episodes; taken to be this one ({identity})",
+            p.dir.display()
+        );
     }
+    let (res, todo) = (opened.results, opened.todo);
+    let io = |e: String| pyo3::exceptions::PyIOError::new_err(e);
     let mut driver = PyDriver {
         adapter,
         camera,
@@ -288,8 +299,8 @@ pub fn run_suite<'py>(
         let run = Run::new(&p.specs, &p.suite, &res, workers).videos(videos, &video_dir);
         let progress = Progress::new(&p.suite.name, &run)?;
         let on_done = |r: &EpisodeRecord| progress.done(r);
-        let on_driven = |s: f64| progress.driven(s);
-        let run = run.on_done(&on_done).on_driven(&on_driven);
+        let on_underway = |u: &[Underway<'_>]| progress.underway(u);
+        let run = run.on_done(&on_done).on_underway(&on_underway);
         let timings = lockstep::run(&run, batch, &mut driver);
         progress.finish();
         timings

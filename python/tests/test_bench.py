@@ -169,3 +169,23 @@ def test_two_drivers_compare_episode_by_episode(tmp_path):
         assert f.read(8) == b"\x89PNG\r\n\x1a\n"
     with pytest.raises(ValueError, match="no episodes.jsonl"):
         samdrive.bench.compare(a, tmp_path / "nowhere")
+
+
+def test_another_policy_under_the_same_name_is_refused(tmp_path):
+    one = SMALL
+    samdrive.bench.run(expert, name="mine", results=tmp_path, privileged=True, **one)
+    driver = (tmp_path / "nocrash" / "mine" / "driver.txt").read_text()
+    assert "expert" in driver and "privileged=True" in driver, driver
+
+    def other(obs):
+        return [0.0, 0.0, 1.0]
+
+    with pytest.raises(ValueError, match="driven by"):
+        samdrive.bench.run(other, name="mine", results=tmp_path, **one)
+    # The same policy again resumes (nothing left to drive).
+    r = samdrive.bench.run(expert, name="mine", results=tmp_path, privileged=True, **one)
+    assert r["episodes"] == 0 and r["recorded"] == 4
+    # An explicit identity names what the policy's name does not.
+    r = samdrive.bench.run(expert, name="ckpt", results=tmp_path, privileged=True,
+                           identity="expert weights abc", **one)
+    assert (tmp_path / "nocrash" / "ckpt" / "driver.txt").read_text() == "expert weights abc\n"

@@ -1,0 +1,151 @@
+//! Replays a finished run's episodes through the progress meter's
+//! estimate, in simulated time, to measure how good its ETA was: the
+//! episodes enter `--slots` lockstep slots longest timeout first, as
+//! `harness::lockstep` starts them, each slot drives a frame per round,
+//! and each episode ends at its recorded time. At a tenth, a quarter, half,
+//! three quarters and nine tenths of what the run drove, it prints the
+//! simulated seconds truly left against the two estimates of them: the
+//! meter's (`harness::progress`, driven out of expected) and the budget
+//! counting it replaced (the rest of the budget at the rate budget was
+//! counted, early ends credited at once), and Kaplan–Meier over simulated
+//! seconds rather than shares of the budget (the alternative measured and
+//! not taken). Wall time follows driven time at a steady frame rate, so
+//! the ratios are the ETAs' ratios too.
+//!
+//! `cargo run --release -p harness --example progress_replay --
+//! models/cilrs-cpu/results/nocrash/cilrs/episodes.jsonl [--slots 32]
+//! [--rep N]`
+
+use std::path::PathBuf;
+
+use harness::judge::End;
+use harness::progress::Progress;
+use harness::record::{self, EpisodeRecord};
+use harness::runner::Underway;
+use harness::survival::Survival;
+use meter::Meter;
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let mut args = std::env::args().skip(1);
+    let mut path = None;
+    let (mut slots, mut rep) = (32usize, None::<u32>);
+    while let Some(a) = args.next() {
+        match a.as_str() {
+            "--slots" => slots = args.next().ok_or("--slots N")?.parse()?,
+            "--rep" => rep = Some(args.next().ok_or("--rep N")?.parse()?),
+            _ => path = Some(PathBuf::from(a)),
+        }
+    }
+    let path = path.ok_or("usage: progress_replay EPISODES.jsonl [--slots N] [--rep N]")?;
+    let mut recs = record::read(&path)?;
+    if let Some(r) = rep {
+        recs.retain(|e| e.spec.key.rep == r);
+    }
+    if recs.is_empty() {
+        return Err(format!("{}: no episodes", path.display()).into());
+    }
+    // Longest timeout first (stable: ties keep the file's order).
+    recs.sort_by(|a, b| b.timeout_s.total_cmp(&a.timeout_s));
+    replay(&recs, slots.max(1));
+    Ok(())
+}
+
+fn replay(recs: &[EpisodeRecord], slots: usize) {
+    let frame = sim::world::FRAME_DT;
+    let budget: f64 = recs.iter().map(|r| r.timeout_s).sum();
+    let total: f64 = recs.iter().map(|r| frames(r) as f64 * frame).sum();
+    let p = Progress::with_meter(Meter::hidden(), budget, recs.len());
+    // (record, frames driven) of each live slot; budget counted the old way.
+    let (mut live, mut next, mut counted) = (Vec::<(usize, u64)>::new(), 0, 0.0);
+    let mut finished: Vec<usize> = Vec::new();
+    let mut marks = [0.1, 0.25, 0.5, 0.75, 0.9].into_iter().peekable();
+    println!(
+        "{} episodes, {slots} slots: budget {budget:.0} sim-s, driven {total:.0}",
+        recs.len()
+    );
+    println!(
+        "driven | truly left | the meter's estimate | budget counting's | Kaplan-Meier in seconds"
+    );
+    while next < recs.len() || !live.is_empty() {
+        while live.len() < slots && next < recs.len() {
+            live.push((next, 0));
+            next += 1;
+        }
+        for s in live.iter_mut() {
+            s.1 += 1;
+        }
+        counted += live.len() as f64 * frame;
+        let (ended, going): (Vec<_>, Vec<_>) =
+            live.iter().partition(|&&(i, f)| f >= frames(&recs[i]));
+        let under: Vec<Underway> = going
+            .iter()
+            .map(|&&(i, f)| Underway {
+                key: &recs[i].spec.key,
+                time_s: f as f64 * frame,
+                timeout_s: recs[i].timeout_s,
+            })
+            .collect();
+        p.underway(&under);
+        for &&(i, f) in &ended {
+            let mut r = recs[i].clone();
+            r.time_s = f as f64 * frame;
+            p.done(&r);
+            finished.push(i);
+            counted += (r.timeout_s - r.time_s).max(0.0);
+        }
+        live.retain(|&(i, f)| f < frames(&recs[i]));
+        let s = p.state();
+        if let Some(&m) = marks.peek()
+            && s.driven_s >= m * total
+        {
+            marks.next();
+            let left = total - s.driven_s;
+            let meter = s.expected_s - s.driven_s;
+            let old = (budget - counted).max(0.0) * s.driven_s / counted;
+            let secs = in_seconds(recs, &finished, &live, next);
+            println!(
+                "{:>4.0} % | {left:>8.0} | {meter:>8.0} ({:>+4.0} %) | {old:>8.0} ({:>+4.0} %) | {secs:>8.0} ({:>+4.0} %)",
+                100.0 * m,
+                100.0 * (meter / left - 1.0),
+                100.0 * (old / left - 1.0),
+                100.0 * (secs / left - 1.0)
+            );
+        }
+    }
+}
+
+/// The frames an episode drove (its recorded time, a frame at least).
+fn frames(r: &EpisodeRecord) -> u64 {
+    ((r.time_s / sim::world::FRAME_DT).round() as u64).max(1)
+}
+
+/// The estimate of what is left that Kaplan–Meier gives over simulated
+/// seconds instead of shares of the budget (each episode stopping at its
+/// own timeout): the alternative the meter's design was measured against.
+fn in_seconds(
+    recs: &[EpisodeRecord],
+    finished: &[usize],
+    live: &[(usize, u64)],
+    next: usize,
+) -> f64 {
+    let seconds = |f: u64| f as f64 * sim::world::FRAME_DT;
+    let (mut ended, mut lasted) = (Vec::new(), Vec::new());
+    for &i in finished {
+        if recs[i].end == End::Timeout {
+            lasted.push(recs[i].time_s);
+        } else {
+            ended.push(recs[i].time_s);
+        }
+    }
+    lasted.extend(live.iter().map(|&(_, f)| seconds(f)));
+    let s = Survival::fit(&ended, &lasted);
+    let under_way: f64 = live
+        .iter()
+        .map(|&(i, f)| s.expected_rest(seconds(f), recs[i].timeout_s))
+        .sum();
+    let unstarted: f64 = recs[next..]
+        .iter()
+        .map(|r| s.expected_rest(0.0, r.timeout_s))
+        .sum();
+    under_way + unstarted
+}
