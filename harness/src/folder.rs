@@ -80,25 +80,7 @@ pub fn open(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::record::EpisodeKey;
-
-    fn spec(pose: usize) -> EpisodeSpec {
-        EpisodeSpec {
-            key: EpisodeKey {
-                condition: "Training".into(),
-                task: "Empty".into(),
-                weather: 1,
-                pose,
-                rep: 0,
-            },
-            town: "Town01".into(),
-            start: 0,
-            goal: 1,
-            vehicles: 0,
-            pedestrians: 0,
-            seed: 0,
-        }
-    }
+    use crate::record::fixture::spec;
 
     fn machine(cpu: &str) -> Machine {
         Machine {

@@ -187,21 +187,15 @@ fn share(time_s: f64, timeout_s: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::record::EpisodeSpec;
+    use crate::record::fixture;
 
     /// A run of `n` episodes of 100 s budgets, driven `slots` at a time a
     /// second per round, each ending at its share in `shares`; returns
     /// (driven so far, expected in all) after every round, and the total
     /// really driven.
     fn simulate(shares: &[f64], slots: usize) -> (Vec<(f64, f64)>, f64) {
-        let keys: Vec<EpisodeKey> = (0..shares.len())
-            .map(|pose| EpisodeKey {
-                condition: "c".into(),
-                task: "t".into(),
-                weather: 1,
-                pose,
-                rep: 0,
-            })
-            .collect();
+        let specs: Vec<EpisodeSpec> = (0..shares.len()).map(fixture::spec).collect();
         let budget = 100.0 * shares.len() as f64;
         let p = Progress::with_meter(Meter::hidden(), budget, shares.len());
         let mut live: Vec<(usize, f64)> = Vec::new();
@@ -222,14 +216,14 @@ mod tests {
             let under: Vec<Underway> = going
                 .iter()
                 .map(|&&(i, t)| Underway {
-                    key: &keys[i],
+                    key: &specs[i].key,
                     time_s: t,
                     timeout_s: 100.0,
                 })
                 .collect();
             p.underway(&under);
             for &&(i, t) in &ended {
-                p.done(&record(&keys[i], t));
+                p.done(&fixture::ended(&specs[i], t));
             }
             live.retain(|(i, t)| *t < 100.0 * shares[*i]);
             let s = p.state();
@@ -237,35 +231,6 @@ mod tests {
         }
         let total = shares.iter().map(|x| 100.0 * x).sum();
         (trace, total)
-    }
-
-    fn record(key: &EpisodeKey, time_s: f64) -> EpisodeRecord {
-        use crate::record::EpisodeSpec;
-        EpisodeRecord {
-            spec: EpisodeSpec {
-                key: key.clone(),
-                town: "Town01".into(),
-                start: 0,
-                goal: 1,
-                vehicles: 0,
-                pedestrians: 0,
-                seed: 0,
-            },
-            end: if time_s < 100.0 {
-                End::Success
-            } else {
-                End::Timeout
-            },
-            success: time_s < 100.0,
-            route_m: 100.0,
-            timeout_s: 100.0,
-            time_s,
-            initial_distance_m: 90.0,
-            final_distance_m: 1.0,
-            driven_km: 0.1,
-            counts: Default::default(),
-            intensity: Default::default(),
-        }
     }
 
     #[test]

@@ -192,3 +192,48 @@ impl Results {
         &self.path
     }
 }
+
+/// Made-up episodes for the tests of this crate's modules.
+#[cfg(test)]
+pub(crate) mod fixture {
+    use super::{EpisodeKey, EpisodeRecord, EpisodeSpec};
+    use crate::judge::End;
+
+    /// Episode `pose` of Training × Empty, first repetition, in Town01.
+    pub fn spec(pose: usize) -> EpisodeSpec {
+        EpisodeSpec {
+            key: EpisodeKey {
+                condition: "Training".into(),
+                task: "Empty".into(),
+                weather: 1,
+                pose,
+                rep: 0,
+            },
+            town: "Town01".into(),
+            start: 0,
+            goal: 1,
+            vehicles: 0,
+            pedestrians: 0,
+            seed: 0,
+        }
+    }
+
+    /// Its record at `time_s` of a 100 s budget: the goal before that,
+    /// the timeout at it.
+    pub fn ended(spec: &EpisodeSpec, time_s: f64) -> EpisodeRecord {
+        let success = time_s < 100.0;
+        EpisodeRecord {
+            spec: spec.clone(),
+            end: if success { End::Success } else { End::Timeout },
+            success,
+            route_m: 100.0,
+            timeout_s: 100.0,
+            time_s,
+            initial_distance_m: 90.0,
+            final_distance_m: 1.0,
+            driven_km: 0.1,
+            counts: Default::default(),
+            intensity: Default::default(),
+        }
+    }
+}
