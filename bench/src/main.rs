@@ -339,7 +339,8 @@ fn announce(job: &Job) {
     eprintln!("  on {}", job.machine);
 }
 
-/// Runs the episodes still to do under a meter of their time budget
+/// Runs the episodes still to do under a meter of simulated seconds
+/// driven, out of those expected
 /// (`harness::progress`: simulated seconds, finished episodes and
 /// successes as its message); returns the lockstep timings (none for
 /// per-episode runs) and the wall time in seconds.

@@ -16,27 +16,33 @@
 //! models/cilrs-cpu/results/nocrash/cilrs/episodes.jsonl [--slots 32]
 //! [--rep N]`
 
+use std::collections::BTreeMap;
 use std::path::PathBuf;
 
 use harness::judge::End;
 use harness::progress::Progress;
-use harness::record::{self, EpisodeRecord};
+use harness::record::{self, EpisodeKey, EpisodeRecord};
 use harness::runner::Underway;
+use harness::runner::{self, Filter};
+use harness::suite::Suite;
 use harness::survival::Survival;
 use meter::Meter;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut args = std::env::args().skip(1);
     let mut path = None;
-    let (mut slots, mut rep) = (32usize, None::<u32>);
+    let (mut slots, mut rep, mut suite) = (32usize, None::<u32>, "nocrash".to_string());
     while let Some(a) = args.next() {
         match a.as_str() {
             "--slots" => slots = args.next().ok_or("--slots N")?.parse()?,
             "--rep" => rep = Some(args.next().ok_or("--rep N")?.parse()?),
+            "--suite" => suite = args.next().ok_or("--suite NAME")?,
+            flag if flag.starts_with("--") => return Err(format!("unknown flag {flag}").into()),
             _ => path = Some(PathBuf::from(a)),
         }
     }
-    let path = path.ok_or("usage: progress_replay EPISODES.jsonl [--slots N] [--rep N]")?;
+    let path =
+        path.ok_or("usage: progress_replay EPISODES.jsonl [--slots N] [--rep N] [--suite NAME]")?;
     let mut recs = record::read(&path)?;
     if let Some(r) = rep {
         recs.retain(|e| e.spec.key.rep == r);
@@ -44,10 +50,24 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     if recs.is_empty() {
         return Err(format!("{}: no episodes", path.display()).into());
     }
-    // Longest timeout first (stable: ties keep the file's order).
-    recs.sort_by(|a, b| b.timeout_s.total_cmp(&a.timeout_s));
+    queue_order(&mut recs, &Suite::named(&suite)?);
     replay(&recs, slots.max(1));
     Ok(())
+}
+
+/// The order `harness::lockstep` starts episodes in: longest timeout
+/// first, ties in plan order (the records are in the order they ended).
+fn queue_order(recs: &mut [EpisodeRecord], suite: &Suite) {
+    let reps = recs.iter().map(|r| r.spec.key.rep + 1).max().unwrap_or(1);
+    let plan = runner::plan(suite, &Filter::default(), reps, 0);
+    let index: BTreeMap<&EpisodeKey, usize> =
+        plan.iter().enumerate().map(|(i, s)| (&s.key, i)).collect();
+    let at = |r: &EpisodeRecord| index.get(&r.spec.key).copied().unwrap_or(usize::MAX);
+    recs.sort_by(|a, b| {
+        b.timeout_s
+            .total_cmp(&a.timeout_s)
+            .then_with(|| at(a).cmp(&at(b)))
+    });
 }
 
 fn replay(recs: &[EpisodeRecord], slots: usize) {

@@ -8,7 +8,7 @@
 //! under one name would have mixed their episodes in one table. One
 //! function now does them for both, in the same order.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use crate::identity::{self, IdentityError, Settled};
 use crate::machine::{self, Machine, MachinesError};
@@ -17,8 +17,6 @@ use crate::shard::{self, Shard};
 
 /// A results folder ready to drive into.
 pub struct Folder {
-    /// Where it is.
-    pub dir: PathBuf,
     /// The results file this run appends to, with every shard's records
     /// marked done.
     pub results: Results,
@@ -59,17 +57,18 @@ pub fn open(
     identity: &str,
     machine: &Machine,
 ) -> Result<Folder, FolderError> {
+    // The identity first, so that a run refused leaves no file of its own
+    // in the other driver's folder.
+    let has_records = !shard::read_all(dir)?.is_empty();
+    let settled = identity::settle(dir, identity, has_records)?;
     let results = shard::open_results(dir, part)?;
     let todo = specs.iter().filter(|s| !results.has(&s.key)).count();
-    let has_records = !results.records.is_empty() || todo < specs.len();
-    let settled = identity::settle(dir, identity, has_records)?;
     let machines_before = if todo > 0 {
         machine::note(dir, machine, results.records.len())?
     } else {
         Vec::new()
     };
     Ok(Folder {
-        dir: dir.to_path_buf(),
         results,
         todo,
         settled,
@@ -128,5 +127,17 @@ mod tests {
             .expect("refused");
         assert!(matches!(err, FolderError::Identity(_)), "{err}");
         assert!(err.to_string().contains("python a.Policy"), "{err}");
+        // A refused shard left no results file of its own there.
+        let shard = Shard::parse("2/3").unwrap();
+        open(
+            tmp.path(),
+            Some(shard),
+            &specs,
+            "python b.Other",
+            &machine("A"),
+        )
+        .err()
+        .expect("refused");
+        assert!(!tmp.path().join(shard.file_name()).exists());
     }
 }

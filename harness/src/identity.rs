@@ -22,8 +22,8 @@ pub enum IdentityError {
     /// The recorded identity is not this run's.
     #[error(
         "{dir}: its episodes were driven by\n  {recorded}\nnot by this run's\n  {now}\n\
-         (the same name, other weights or settings): move the folder away, or pass \
-         --results DIR to file this run elsewhere"
+         (the same name, other weights or settings): move the folder away, or file this \
+         run elsewhere (bench: --results DIR; Python: results= or name=)"
     )]
     Other {
         /// The results folder.

@@ -70,13 +70,38 @@ struct Counted {
     ended_budget_s: f64,
 }
 
+impl Counted {
+    /// A finished episode's share of its budget, as evidence.
+    fn observe(&mut self, rec: &EpisodeRecord) {
+        if rec.end == End::Timeout {
+            self.lasted.push(1.0);
+        } else {
+            self.ended.push(share(rec.time_s, rec.timeout_s).min(1.0));
+        }
+    }
+}
+
 impl Progress {
     /// A meter on stderr (a bar on a terminal, lines in a log) labelled
     /// `label` over the episodes of `run` not yet recorded.
     pub fn new(label: &str, run: &Run) -> Result<Self, RunError> {
         let budget_s = run.budget_s()?;
         let meter = Meter::new(label, Self::length(budget_s), "sim-s");
-        Ok(Self::with_meter(meter, budget_s, run.pending().len()))
+        Ok(Self::with_meter(meter, budget_s, run.pending().len()).knowing(&run.results.records))
+    }
+
+    /// The same, with the episodes `earlier` runs recorded as evidence of
+    /// how much of their budgets episodes drive: a resumed run's ETA is
+    /// then good from its first line (they count neither as driven nor as
+    /// episodes of this run).
+    pub fn knowing(self, earlier: &[EpisodeRecord]) -> Self {
+        let mut c = self.lock();
+        for rec in earlier {
+            c.observe(rec);
+        }
+        self.show(&mut c);
+        drop(c);
+        self
     }
 
     /// The same over `meter`, for `todo` episodes whose timeouts sum to
@@ -122,11 +147,7 @@ impl Progress {
         let mut c = self.lock();
         let was = c.under_way.remove(&rec.spec.key).map_or(0.0, |(t, _)| t);
         c.state.driven_s += rec.time_s - was;
-        if rec.end == End::Timeout {
-            c.lasted.push(1.0);
-        } else {
-            c.ended.push(share(rec.time_s, rec.timeout_s).min(1.0));
-        }
+        c.observe(rec);
         c.ended_budget_s += rec.timeout_s;
         c.state.episodes += 1;
         c.state.successes += usize::from(rec.success);
@@ -150,8 +171,10 @@ impl Progress {
     /// Re-estimates the total and moves the meter.
     fn show(&self, c: &mut Counted) {
         c.state.expected_s = self.expected_s(c);
-        self.meter.set_length(Self::length(c.state.expected_s));
-        self.meter.set_position(Self::length(c.state.driven_s));
+        self.meter.set_position_of(
+            Self::length(c.state.driven_s),
+            Self::length(c.state.expected_s),
+        );
     }
 
     /// What has been driven, plus what the episodes under way and those
@@ -231,6 +254,17 @@ mod tests {
         }
         let total = shares.iter().map(|x| 100.0 * x).sum();
         (trace, total)
+    }
+
+    #[test]
+    fn a_resumed_run_starts_from_what_its_folder_recorded() {
+        let earlier: Vec<EpisodeRecord> = (0..4)
+            .map(|pose| fixture::ended(&fixture::spec(pose), 50.0))
+            .collect();
+        let p = Progress::with_meter(Meter::hidden(), 1000.0, 10).knowing(&earlier);
+        let s = p.state();
+        assert_eq!((s.driven_s, s.episodes), (0.0, 0));
+        assert!((s.expected_s - 500.0).abs() < 1e-9, "{}", s.expected_s);
     }
 
     #[test]

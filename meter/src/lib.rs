@@ -119,6 +119,19 @@ impl Meter {
         }
     }
 
+    /// Moves to `pos` of a new length `len` at once, so that no line shows
+    /// one without the other.
+    pub fn set_position_of(&self, pos: u64, len: u64) {
+        match &self.out {
+            Out::Bar(b) => {
+                b.set_length(len);
+                b.set_position(pos);
+            }
+            Out::Lines(l) => update(l, |s| (s.pos, s.len) = (pos, len)),
+            Out::Hidden => {}
+        }
+    }
+
     /// Adds `n` units of work done.
     pub fn inc(&self, n: u64) {
         match &self.out {
@@ -404,9 +417,10 @@ mod tests {
         );
         m.set_position(50);
         m.set_length(200);
+        m.set_position_of(60, 120);
         m.finish();
         assert!(
-            buf.text().starts_with("bench: 50/200 sim-s (25.0 %)"),
+            buf.text().starts_with("bench: 60/120 sim-s (50.0 %)"),
             "{}",
             buf.text()
         );

@@ -129,7 +129,9 @@ def run(policy, benchmark="nocrash", *, name="python", results="results",
     a run of another under the same ``name``, so that a resumed run never
     mixes two policies' episodes in one table: ``identity`` is that
     driver's line, by default the policy's qualified name and whether it
-    sees the camera and the expert. Pass one that changes with what the
+    sees the camera and the expert. The qualified name includes the
+    module, so a policy run from a script (``__main__``) and the same one
+    imported are two drivers. Pass an identity that changes with what the
     name does not say — a checkpoint's checksum — to have a folder of
     other weights refused too.
 
@@ -151,12 +153,15 @@ def run(policy, benchmark="nocrash", *, name="python", results="results",
         workers = os.cpu_count() or 1
     if identity is None:
         identity = _identity(policy, camera, privileged)
+    identity = " ".join(str(identity).split())
+    if not identity:
+        raise ValueError("identity: an empty string names no driver")
     adapter = _Adapter(policy, batched, camera, privileged)
     return dict(_native.run_suite(
         adapter, _SUITES[benchmark], benchmark, str(name), str(results),
         _names(conditions), _names(traffic), routes, int(reps), int(seed),
         int(workers), int(batch), bool(camera), bool(privileged), str(videos), shard,
-        " ".join(str(identity).split())))
+        identity))
 
 
 def _identity(policy, camera, privileged):

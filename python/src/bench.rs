@@ -281,8 +281,10 @@ pub fn run_suite<'py>(
         })?;
     if opened.settled == Settled::Adopted {
         eprintln!(
-            "{}: no record of which driver wrote its episodes; taken to be this one ({identity})",
-            p.dir.display()
+            "{}: no record of which driver wrote its episodes; taken to be this one ({identity}), \
+             and recorded in {}",
+            p.dir.display(),
+            harness::identity::FILE
         );
     }
     let (res, todo) = (opened.results, opened.todo);

@@ -189,3 +189,5 @@ def test_another_policy_under_the_same_name_is_refused(tmp_path):
     r = samdrive.bench.run(expert, name="ckpt", results=tmp_path, privileged=True,
                            identity="expert weights abc", **one)
     assert (tmp_path / "nocrash" / "ckpt" / "driver.txt").read_text() == "expert weights abc\n"
+    with pytest.raises(ValueError, match="identity"):
+        samdrive.bench.run(expert, name="blank", results=tmp_path, identity="  ", **one)
