@@ -8,9 +8,8 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use bench::driver_spec::DriverSpec;
 use bench::folder;
-use bench::identity;
 use bench::lockstep;
-use bench::machine::{self, Machine};
+use bench::machine::Machine;
 use bench::progress::Progress;
 use bench::record::{EpisodeKey, EpisodeRecord, EpisodeSpec, Results};
 use bench::report;
@@ -220,22 +219,13 @@ fn prepare(name: &str, a: &RunArgs) -> Result<Job> {
     let identity = a.driver.identity().map_err(anyhow::Error::msg)?;
     let machine = Machine::this();
     let folder = folder::open(&dir, a.shard, &specs, &identity, &machine)?;
-    if folder.settled == identity::Settled::Adopted {
-        eprintln!(
-            "{}: no record of which driver wrote its episodes; taken to be this one ({identity}), \
-             and recorded in {}",
-            dir.display(),
-            identity::FILE
-        );
+    if let Some(note) = folder.adopted_note(&dir, &identity) {
+        eprintln!("{note}");
     }
-    if !folder.machines_before.is_empty() && a.driver.is_network() {
-        eprintln!(
-            "{}: its episodes so far were driven on\n  {}\nand this run drives on\n  {machine}\n\
-             (a network's episodes can differ between CPUs; listed in {})",
-            dir.display(),
-            folder.machines_before.join("\n  "),
-            machine::FILE
-        );
+    if a.driver.is_network()
+        && let Some(note) = folder.machines_note(&dir, &machine)
+    {
+        eprintln!("{note}");
     }
     let workers = a.workers.unwrap_or(machine.cores);
     Ok(Job {

@@ -76,6 +76,35 @@ pub fn open(
     })
 }
 
+impl Folder {
+    /// What to tell the user when the identity check adopted older
+    /// records for `identity` (the same words from `bench` and Python).
+    pub fn adopted_note(&self, dir: &Path, identity: &str) -> Option<String> {
+        (self.settled == Settled::Adopted).then(|| {
+            format!(
+                "{}: no record of which driver wrote its episodes; taken to be this one \
+                 ({identity}), and recorded in {}",
+                dir.display(),
+                identity::FILE
+            )
+        })
+    }
+
+    /// What to tell the user when `machine` is new to a folder that other
+    /// machines drove into: a network's episodes can differ between CPUs.
+    pub fn machines_note(&self, dir: &Path, machine: &Machine) -> Option<String> {
+        (!self.machines_before.is_empty()).then(|| {
+            format!(
+                "{}: its episodes so far were driven on\n  {}\nand this run drives on\n  \
+                 {machine}\n(a network's episodes can differ between CPUs; listed in {})",
+                dir.display(),
+                self.machines_before.join("\n  "),
+                machine::FILE
+            )
+        })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -64,8 +64,8 @@ struct Counted {
     /// The share of its budget each episode that ended before its
     /// timeout drove …
     ended: Vec<f64>,
-    /// … and each that ran to its timeout (a share of 1).
-    lasted: Vec<f64>,
+    /// … and how many ran to their timeouts (a share of 1 each).
+    timeouts: usize,
     /// The finished episodes' budgets, summed.
     ended_budget_s: f64,
 }
@@ -74,7 +74,7 @@ impl Counted {
     /// A finished episode's share of its budget, as evidence.
     fn observe(&mut self, rec: &EpisodeRecord) {
         if rec.end == End::Timeout {
-            self.lasted.push(1.0);
+            self.timeouts += 1;
         } else {
             self.ended.push(share(rec.time_s, rec.timeout_s).min(1.0));
         }
@@ -181,7 +181,9 @@ impl Progress {
     /// not started are expected to drive.
     fn expected_s(&self, c: &Counted) -> f64 {
         let shares: Vec<f64> = c.under_way.values().map(|&(t, b)| share(t, b)).collect();
-        let lasted: Vec<f64> = shares.iter().chain(&c.lasted).copied().collect();
+        let lasted: Vec<f64> = (shares.iter().copied())
+            .chain(std::iter::repeat_n(1.0, c.timeouts))
+            .collect();
         let survival = Survival::fit(&c.ended, &lasted);
         let (mut rest, mut started_s) = (0.0, c.ended_budget_s);
         for (&(_, b), &x) in c.under_way.values().zip(&shares) {

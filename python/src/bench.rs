@@ -15,7 +15,7 @@ use std::time::Instant;
 
 use clap::ValueEnum;
 use harness::folder::{self, FolderError};
-use harness::identity::{IdentityError, Settled};
+use harness::identity::IdentityError;
 use harness::lockstep;
 use harness::machine::Machine;
 use harness::progress::Progress;
@@ -279,13 +279,8 @@ pub fn run_suite<'py>(
             FolderError::Identity(IdentityError::Other { .. }) => bad(e.to_string()),
             e => pyo3::exceptions::PyIOError::new_err(e.to_string()),
         })?;
-    if opened.settled == Settled::Adopted {
-        eprintln!(
-            "{}: no record of which driver wrote its episodes; taken to be this one ({identity}), \
-             and recorded in {}",
-            p.dir.display(),
-            harness::identity::FILE
-        );
+    if let Some(note) = opened.adopted_note(&p.dir, identity) {
+        eprintln!("{note}");
     }
     let (res, todo) = (opened.results, opened.todo);
     let io = |e: String| pyo3::exceptions::PyIOError::new_err(e);
