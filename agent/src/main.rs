@@ -32,7 +32,7 @@ struct Cli {
 #[derive(Subcommand)]
 enum Cmd {
     /// Train (or resume) a network.
-    Train(TrainArgs),
+    Train(Box<TrainArgs>),
     /// Compute and cache the squeeze network's embeddings of a dataset.
     Embed {
         /// The squeeze run directory.
@@ -269,6 +269,11 @@ struct TrainArgs {
     /// e.g. the squeeze network trained on true inputs, for two-stage-F.
     #[arg(long)]
     init: Option<PathBuf>,
+    /// Start every residual block as the identity (its last batch norm's
+    /// weight at 0, torchvision's `zero_init_residual`); not the
+    /// original's init; Res-NM's profiles start so without it.
+    #[arg(long)]
+    zero_residual: bool,
 }
 
 fn main() -> Result<()> {
@@ -285,7 +290,7 @@ fn main() -> Result<()> {
     }
     let device = agent::device(&cli.device).map_err(anyhow::Error::msg)?;
     match cli.cmd {
-        Cmd::Train(a) => train_cmd(a, device),
+        Cmd::Train(a) => train_cmd(*a, device),
         Cmd::Embed {
             squeeze,
             data,
@@ -406,6 +411,7 @@ fn train_cmd(a: TrainArgs, device: tch::Device) -> Result<()> {
     if let Some(s) = a.seed {
         cfg.seed = s;
     }
+    cfg.backbone.zero_residual |= a.zero_residual;
     cfg.precision = match a.precision {
         Some(p) => p,
         None if train::RunDir(a.out.clone()).config().exists() => {

@@ -9,6 +9,7 @@ pub fn tiny() -> Backbone {
     Backbone {
         depth: Depth::ResNet18,
         width: 0.125,
+        zero_residual: false,
     }
 }
 

@@ -52,6 +52,7 @@ fn resnet34_pools_88x200_to_512x1x3() {
     let bb = Backbone {
         depth: Depth::ResNet34,
         width: 1.0,
+        zero_residual: false,
     };
     assert_eq!(ResNet::flat_features(&bb), 1536);
     let vs = tch::nn::VarStore::new(Device::Cpu);
@@ -259,6 +260,7 @@ fn a_batched_pass_gives_each_row_what_it_gives_alone() {
             backbone: Backbone {
                 depth: Depth::ResNet18,
                 width: 0.25,
+                zero_residual: false,
             },
             intentions: Default::default(),
         };

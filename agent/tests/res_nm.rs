@@ -15,7 +15,11 @@ use tch::{Device, Kind, nn};
 /// input differs from torchvision's: the original pools to C×1×3).
 fn backbone_params(depth: Depth) -> (i64, Vec<String>) {
     let vs = nn::VarStore::new(Device::Cpu);
-    let bb = Backbone { depth, width: 1.0 };
+    let bb = Backbone {
+        depth,
+        width: 1.0,
+        zero_residual: false,
+    };
     let _net = ResNet::new(vs.root(), &bb, 3, 10);
     let vars = vs.variables();
     let n = vs
@@ -78,6 +82,19 @@ fn res_nm_matches_the_mimic_networks_size_in_both_profiles() {
     assert_eq!(cpu.backbone.depth, Depth::ResNet50);
     let paper = TrainConfig::profile(Profile::Paper, NetKind::ResNm);
     assert_eq!(paper.backbone.depth, Depth::ResNet101);
+    // Res-NM alone starts its blocks as the identity; the others keep the
+    // original's init.
+    assert!(cpu.backbone.zero_residual && paper.backbone.zero_residual);
+    for net in [
+        NetKind::Squeeze,
+        NetKind::Mimic,
+        NetKind::SamNm,
+        NetKind::Cilrs,
+    ] {
+        for profile in [Profile::Cpu, Profile::Paper] {
+            assert!(!TrainConfig::profile(profile, net).backbone.zero_residual);
+        }
+    }
 }
 
 #[test]
@@ -88,6 +105,7 @@ fn a_folded_bottleneck_network_computes_what_the_unfolded_one_does() {
         backbone: Backbone {
             depth: Depth::ResNet50,
             width: 0.125,
+            zero_residual: false,
         },
         intentions: Default::default(),
     };
@@ -116,6 +134,7 @@ fn res_nm_trains_round_trips_and_drives() {
     let run = tmp.path().join("res-nm");
     let mut cfg = tiny_config(NetKind::ResNm, 8, 60);
     cfg.backbone.depth = Depth::ResNet50;
+    cfg.backbone.zero_residual = true;
     cfg.log_every = 10;
     train::train(&cfg, &ds, None, None, &run, &common::quiet()).unwrap();
     let losses = common::train_losses(&run);

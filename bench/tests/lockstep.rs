@@ -150,6 +150,7 @@ fn tiny_policy() -> agent::policy::Policy {
     config.backbone = Backbone {
         depth: Depth::ResNet18,
         width: 0.125,
+        zero_residual: false,
     };
     agent::policy::Policy::untrained(config, 7)
 }

@@ -40,6 +40,7 @@ fn trained(ds: &Dataset, run: &Path) {
         backbone: Backbone {
             depth: Depth::ResNet18,
             width: 0.125,
+            zero_residual: false,
         },
         batch: 8,
         max_steps: 20,

@@ -47,6 +47,14 @@ pub struct Backbone {
     /// variants use less (0.25 gives 16-32-64-128). Stage widths are rounded
     /// to a multiple of 8 so vectorised kernels stay efficient.
     pub width: f64,
+    /// Start every residual block as the identity: the batch norm after a
+    /// block's last convolution initialised with weight 0 instead of 1
+    /// (torchvision's `zero_init_residual`, Goyal et al. 2017). Not the
+    /// original's init: ours for the deep bottleneck Res-NM trained from
+    /// scratch, which with the original's init does not learn to turn
+    /// (README, "Res-NM"). Absent in older configs, which keep theirs.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub zero_residual: bool,
 }
 
 impl Backbone {
@@ -74,8 +82,13 @@ fn conv(p: nn::Path, cin: i64, cout: i64, k: i64, stride: i64, pad: i64) -> nn::
 
 /// BN with weight 1 and bias 0, as torchvision initialises it.
 pub(crate) fn bn(p: nn::Path, c: i64) -> nn::BatchNorm {
+    bn_with(p, c, 1.0)
+}
+
+/// BN with weight `gamma` and bias 0.
+fn bn_with(p: nn::Path, c: i64, gamma: f64) -> nn::BatchNorm {
     let cfg = nn::BatchNormConfig {
-        ws_init: nn::Init::Const(1.0),
+        ws_init: nn::Init::Const(gamma),
         bs_init: nn::Init::Const(0.0),
         ..Default::default()
     };
@@ -182,12 +195,14 @@ struct ConvBn {
 }
 
 impl ConvBn {
-    /// `conv{k}` / `bn{k}` under `p`, torchvision's names.
-    fn new(p: &nn::Path, k: usize, cin: i64, cout: i64, size: i64, stride: i64) -> Self {
+    /// `conv{k}` / `bn{k}` under `p`, torchvision's names; the batch norm's
+    /// weight starts at `gamma`.
+    fn new(p: &nn::Path, k: usize, shape: [i64; 4], gamma: f64) -> Self {
+        let [cin, cout, size, stride] = shape;
         let padding = size / 2;
         Self {
             conv: conv(p / format!("conv{k}"), cin, cout, size, stride, padding),
-            bn: bn(p / format!("bn{k}"), cout),
+            bn: bn_with(p / format!("bn{k}"), cout, gamma),
             stride,
             padding,
         }
@@ -213,8 +228,16 @@ struct Block {
 
 impl Block {
     /// A block of `depth`'s kind from `cin` channels to a stage of width
-    /// `width` (`width × expansion` out).
-    fn new(p: nn::Path, depth: Depth, cin: i64, width: i64, stride: i64) -> Self {
+    /// `width` (`width × expansion` out); with `zero_residual` its last
+    /// batch norm starts at weight 0, so the block starts as the identity.
+    fn new(
+        p: nn::Path,
+        depth: Depth,
+        cin: i64,
+        width: i64,
+        stride: i64,
+        zero_residual: bool,
+    ) -> Self {
         let cout = width * depth.expansion();
         // The shortcut first: variables are drawn from the seeded
         // generator in creation order, and this is the order runs were
@@ -225,16 +248,17 @@ impl Block {
             stride,
             padding: 0,
         });
+        let last = if zero_residual { 0.0 } else { 1.0 };
         let convs = if depth.expansion() == 1 {
             vec![
-                ConvBn::new(&p, 1, cin, width, 3, stride),
-                ConvBn::new(&p, 2, width, width, 3, 1),
+                ConvBn::new(&p, 1, [cin, width, 3, stride], 1.0),
+                ConvBn::new(&p, 2, [width, width, 3, 1], last),
             ]
         } else {
             vec![
-                ConvBn::new(&p, 1, cin, width, 1, 1),
-                ConvBn::new(&p, 2, width, width, 3, stride),
-                ConvBn::new(&p, 3, width, cout, 1, 1),
+                ConvBn::new(&p, 1, [cin, width, 1, 1], 1.0),
+                ConvBn::new(&p, 2, [width, width, 3, stride], 1.0),
+                ConvBn::new(&p, 3, [width, cout, 1, 1], last),
             ]
         };
         Self { convs, down }
@@ -301,7 +325,7 @@ impl ResNet {
             let blocks = (0..n)
                 .map(|b| {
                     let s = if b == 0 { stride } else { 1 };
-                    let blk = Block::new(&lp / b, depth, cin, width, s);
+                    let blk = Block::new(&lp / b, depth, cin, width, s, backbone.zero_residual);
                     cin = width * depth.expansion();
                     blk
                 })
@@ -408,5 +432,33 @@ impl ResNet {
 impl ModuleT for ResNet {
     fn forward_t(&self, xs: &Tensor, train: bool) -> Tensor {
         ResNet::forward_t(self, xs, train)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tch::Device;
+
+    /// A block of `depth` from 64 channels to 64, stride 1, on a
+    /// non-negative input (what a ReLU hands the next block).
+    fn block_output(depth: Depth, zero_residual: bool) -> (Tensor, Tensor) {
+        tch::manual_seed(3);
+        let vs = nn::VarStore::new(Device::Cpu);
+        let width = 64 / depth.expansion();
+        let block = Block::new(vs.root(), depth, 64, width, 1, zero_residual);
+        let x = Tensor::randn([2, 64, 6, 7], (Kind::Float, Device::Cpu)).relu();
+        let y = block.forward_t(&x, true);
+        (x, y)
+    }
+
+    #[test]
+    fn a_zero_residual_block_starts_as_the_identity() {
+        for depth in [Depth::ResNet18, Depth::ResNet50] {
+            let (x, y) = block_output(depth, true);
+            assert!(y.allclose(&x, 1e-6, 1e-6, false), "{depth:?}");
+            let (x, y) = block_output(depth, false);
+            assert!(!y.allclose(&x, 1e-2, 1e-2, false), "{depth:?}");
+        }
     }
 }

@@ -168,6 +168,11 @@ impl TrainConfig {
                 Profile::Paper => Depth::ResNet101,
                 Profile::Cpu => Depth::ResNet50,
             };
+            // Trained from scratch with the original's init, the deep
+            // bottleneck network stalls at the loss of a driver that does
+            // not turn; each block starting as the identity, it learns
+            // (README, "Res-NM"). Pretrained weights overwrite it.
+            cfg.backbone.zero_residual = true;
         }
         cfg
     }
@@ -180,6 +185,7 @@ impl TrainConfig {
                 backbone: Backbone {
                     depth: Depth::ResNet34,
                     width: 1.0,
+                    zero_residual: false,
                 },
                 batch: 120,
                 lr: 2e-4,
@@ -208,6 +214,7 @@ impl TrainConfig {
                 backbone: Backbone {
                     depth: Depth::ResNet18,
                     width: 0.25,
+                    zero_residual: false,
                 },
                 batch: 32,
                 lr: 2e-4,
