@@ -9,6 +9,7 @@
 //! finishes. Wall-clock time is used only for what is printed, never for
 //! what a command computes.
 
+use std::collections::VecDeque;
 use std::io::{IsTerminal, Write};
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
@@ -17,6 +18,14 @@ use indicatif::{ProgressBar, ProgressStyle};
 
 /// How often a meter writing to a log prints a line.
 pub const LOG_EVERY: Duration = Duration::from_secs(10);
+
+/// How far back a log line's rate looks. Long enough to smooth over a
+/// validation pass or a slow batch; short enough that a pause (a job
+/// stopped with SIGSTOP, a suspended laptop) or a job starting beside this
+/// one shows in the rate and the ETA within minutes, not for the rest of
+/// the run, as an average since the start did (a training run paused for
+/// 20 minutes then said 2h12m-3h39m left of about one hour).
+pub const RATE_WINDOW: Duration = Duration::from_secs(300);
 
 /// A progress meter over a known amount of work.
 pub struct Meter {
@@ -42,9 +51,44 @@ struct Lines {
     every: Duration,
     pos: u64,
     msg: String,
-    /// Where the rate is measured from: (time, position).
-    base: (Instant, u64),
+    /// Where the rate is measured from.
+    window: Window,
     last_print: Instant,
+}
+
+/// The (time, position) of recent log lines, which the rate is measured
+/// over: the oldest of them within [`RATE_WINDOW`], or the latest one
+/// where none is (the first line after a long pause).
+#[derive(Debug)]
+struct Window {
+    samples: VecDeque<(Instant, u64)>,
+    span: Duration,
+}
+
+impl Window {
+    /// Measuring from `pos` at `now`.
+    fn new(now: Instant, pos: u64, span: Duration) -> Self {
+        Self {
+            samples: VecDeque::from([(now, pos)]),
+            span,
+        }
+    }
+
+    /// The units done and the time taken since the sample the rate at
+    /// `now` is measured from; then `pos` at `now` becomes a sample.
+    fn advance(&mut self, now: Instant, pos: u64) -> (u64, Duration) {
+        while self.samples.len() > 1
+            && self
+                .samples
+                .front()
+                .is_some_and(|&(t, _)| now.saturating_duration_since(t) > self.span)
+        {
+            self.samples.pop_front();
+        }
+        let (t0, p0) = self.samples.front().copied().unwrap_or((now, pos));
+        self.samples.push_back((now, pos));
+        (pos.saturating_sub(p0), now.saturating_duration_since(t0))
+    }
 }
 
 impl Meter {
@@ -83,7 +127,7 @@ impl Meter {
                 every,
                 pos: 0,
                 msg: String::new(),
-                base: (now, 0),
+                window: Window::new(now, 0, RATE_WINDOW),
                 last_print: now,
             })),
         }
@@ -157,7 +201,7 @@ impl Meter {
             Out::Bar(b) => b.reset_eta(),
             Out::Lines(l) => {
                 let mut s = l.lock().unwrap_or_else(|e| e.into_inner());
-                s.base = (Instant::now(), s.pos);
+                s.window = Window::new(Instant::now(), s.pos, RATE_WINDOW);
             }
             Out::Hidden => {}
         }
@@ -189,13 +233,14 @@ fn update(l: &Mutex<Lines>, f: impl FnOnce(&mut Lines)) {
 
 impl Lines {
     fn print(&mut self, now: Instant) {
+        let (done, elapsed) = self.window.advance(now, self.pos);
         let line = line(
             &self.label,
             self.pos,
             self.len,
             &self.unit,
-            self.pos.saturating_sub(self.base.1),
-            now.duration_since(self.base.0),
+            done,
+            elapsed,
             &self.msg,
         );
         // Resident memory in every log line: a long run's log shows
@@ -403,6 +448,49 @@ mod tests {
         let text = buf.text();
         // No step done since the rebase: the 90 resumed steps give no rate.
         assert!(text.contains("0.0 steps/s, ETA ?"), "{text}");
+    }
+
+    /// The rate `advance` gives at `t` seconds after `t0`, position `pos`.
+    fn rate_at(w: &mut Window, t0: Instant, t: u64, pos: u64) -> f64 {
+        let (done, elapsed) = w.advance(t0 + Duration::from_secs(t), pos);
+        done as f64 / elapsed.as_secs_f64()
+    }
+
+    #[test]
+    fn the_rate_follows_a_change_within_the_window() {
+        let t0 = Instant::now();
+        let mut w = Window::new(t0, 0, Duration::from_secs(300));
+        // 10 units/s for 20 minutes, one line per 10 s.
+        for t in (10..=1200).step_by(10) {
+            rate_at(&mut w, t0, t, 10 * t);
+        }
+        // Then 2 units/s (a job started beside this one): after the window
+        // the rate is the new one, where an average since the start would
+        // still say 6.8.
+        let mut rate = 0.0;
+        for t in (1210..=1500).step_by(10) {
+            rate = rate_at(&mut w, t0, t, 12_000 + 2 * (t - 1200));
+        }
+        assert!((rate - 2.0).abs() < 0.1, "{rate}");
+    }
+
+    #[test]
+    fn a_pause_leaves_the_rate_after_one_line() {
+        let t0 = Instant::now();
+        let mut w = Window::new(t0, 0, Duration::from_secs(300));
+        for t in (10..=600).step_by(10) {
+            rate_at(&mut w, t0, t, 5 * t);
+        }
+        // Stopped for 25 minutes: the first line after it counts the pause,
+        // the next ones only what came after.
+        let first = rate_at(&mut w, t0, 2100, 3000);
+        assert!(first < 0.1, "{first}");
+        let next = rate_at(&mut w, t0, 2110, 3050);
+        assert!((next - 5.0).abs() < 1e-9, "{next}");
+        // Early in a run, every line so far is inside the window.
+        let mut w = Window::new(t0, 100, Duration::from_secs(300));
+        rate_at(&mut w, t0, 10, 130);
+        assert!((rate_at(&mut w, t0, 20, 140) - 2.0).abs() < 1e-9);
     }
 
     #[test]
