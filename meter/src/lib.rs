@@ -61,16 +61,15 @@ struct Lines {
 /// where none is (the first line after a long pause).
 #[derive(Debug)]
 struct Window {
+    /// Never empty: the rate always has a sample to start from.
     samples: VecDeque<(Instant, u64)>,
-    span: Duration,
 }
 
 impl Window {
     /// Measuring from `pos` at `now`.
-    fn new(now: Instant, pos: u64, span: Duration) -> Self {
+    fn new(now: Instant, pos: u64) -> Self {
         Self {
             samples: VecDeque::from([(now, pos)]),
-            span,
         }
     }
 
@@ -78,10 +77,7 @@ impl Window {
     /// `now` is measured from; then `pos` at `now` becomes a sample.
     fn advance(&mut self, now: Instant, pos: u64) -> (u64, Duration) {
         while self.samples.len() > 1
-            && self
-                .samples
-                .front()
-                .is_some_and(|&(t, _)| now.saturating_duration_since(t) > self.span)
+            && now.saturating_duration_since(self.samples[0].0) > RATE_WINDOW
         {
             self.samples.pop_front();
         }
@@ -127,7 +123,7 @@ impl Meter {
                 every,
                 pos: 0,
                 msg: String::new(),
-                window: Window::new(now, 0, RATE_WINDOW),
+                window: Window::new(now, 0),
                 last_print: now,
             })),
         }
@@ -201,7 +197,7 @@ impl Meter {
             Out::Bar(b) => b.reset_eta(),
             Out::Lines(l) => {
                 let mut s = l.lock().unwrap_or_else(|e| e.into_inner());
-                s.window = Window::new(Instant::now(), s.pos, RATE_WINDOW);
+                s.window = Window::new(Instant::now(), s.pos);
             }
             Out::Hidden => {}
         }
@@ -459,7 +455,7 @@ mod tests {
     #[test]
     fn the_rate_follows_a_change_within_the_window() {
         let t0 = Instant::now();
-        let mut w = Window::new(t0, 0, Duration::from_secs(300));
+        let mut w = Window::new(t0, 0);
         // 10 units/s for 20 minutes, one line per 10 s.
         for t in (10..=1200).step_by(10) {
             rate_at(&mut w, t0, t, 10 * t);
@@ -477,7 +473,7 @@ mod tests {
     #[test]
     fn a_pause_leaves_the_rate_after_one_line() {
         let t0 = Instant::now();
-        let mut w = Window::new(t0, 0, Duration::from_secs(300));
+        let mut w = Window::new(t0, 0);
         for t in (10..=600).step_by(10) {
             rate_at(&mut w, t0, t, 5 * t);
         }
@@ -488,7 +484,7 @@ mod tests {
         let next = rate_at(&mut w, t0, 2110, 3050);
         assert!((next - 5.0).abs() < 1e-9, "{next}");
         // Early in a run, every line so far is inside the window.
-        let mut w = Window::new(t0, 100, Duration::from_secs(300));
+        let mut w = Window::new(t0, 100);
         rate_at(&mut w, t0, 10, 130);
         assert!((rate_at(&mut w, t0, 20, 140) - 2.0).abs() < 1e-9);
     }
