@@ -93,7 +93,32 @@ fn every_training_command_of_the_scripts_parses() {
             checked += 1;
         }
     }
-    // compare: 8 networks, each in two steps; ablate: 3 squeeze + 3 + 2 +
-    // 4 + 2 mimic, the mimic networks in two steps.
-    assert_eq!(checked, 8 * 2 + 3 + 11 * 2);
+    // compare: 8 networks, each in two steps, less the first steps
+    // committed under models/ that the script goes on from; ablate: 3
+    // squeeze + 3 + 2 + 4 + 2 mimic, the mimic networks in two steps.
+    assert_eq!(checked, 8 * 2 - committed_first_steps() + 3 + 11 * 2);
+}
+
+/// The first steps `scripts/compare` skips: committed as
+/// `models/NAME-cpu-step1` where `runs/NAME-cpu` is absent (its
+/// `committed`), which a fresh clone and a working checkout differ in.
+fn committed_first_steps() -> usize {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let names = [
+        "cilrs",
+        "res-nm",
+        "multi-task",
+        "control-mimic",
+        "perception",
+        "feature-mimic",
+        "two-stage-f",
+        "efficient-seg",
+    ];
+    names
+        .iter()
+        .filter(|n| {
+            root.join(format!("models/{n}-cpu-step1")).is_dir()
+                && !root.join(format!("runs/{n}-cpu")).is_dir()
+        })
+        .count()
 }
