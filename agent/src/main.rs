@@ -74,7 +74,7 @@ enum Cmd {
     /// well a mimic network's intentions embedding matches the squeeze
     /// network's there.
     Probe {
-        /// Networks: shipped names (squeeze, sam, sam-nm, cilrs) or run
+        /// Networks: shipped names (squeeze, sam, sam-nm, cilrs, res-nm) or run
         /// directories; a squeeze network among them is the reference for
         /// the intentions embedding.
         #[arg(required = true)]
@@ -112,7 +112,7 @@ enum Cmd {
     /// frames of a dataset picked by situation; one PNG, a row per frame
     /// (camera, segmentation, a map per network backbone).
     Saliency {
-        /// Networks: shipped names (squeeze, sam, sam-nm, cilrs) or run
+        /// Networks: shipped names (squeeze, sam, sam-nm, cilrs, res-nm) or run
         /// directories.
         nets: Vec<String>,
         /// More networks, as `--run RUN` (the same as listing them).
@@ -489,10 +489,13 @@ fn train_cmd(a: TrainArgs, device: tch::Device) -> Result<()> {
     };
     let s = train::train(&cfg, &data, val.as_ref(), mimic.as_ref(), &a.out, &opts)?;
     println!(
-        "{} steps ({:.2} steps/s), last loss {:.4}{}{}",
+        "{} steps ({:.2} steps/s), {}{}{}",
         s.steps,
         s.steps_per_s,
-        s.last_loss,
+        s.last_loss.map_or(
+            "no training loss logged in this run (it reached no logging step)".into(),
+            |l| format!("last loss {l:.4}")
+        ),
         s.best.map_or(String::new(), |(st, v)| format!(
             ", best validation {v:.4} at step {st}"
         )),
@@ -574,7 +577,7 @@ fn saliency_cmd(
 ) -> Result<()> {
     use agent::probe::Situation;
     if nets.is_empty() {
-        bail!("name at least one network (squeeze, sam, sam-nm, cilrs or a run directory)");
+        bail!("name at least one network (squeeze, sam, sam-nm, cilrs, res-nm or a run directory)");
     }
     let want = match &pick.situation {
         None => None,

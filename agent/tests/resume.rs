@@ -41,6 +41,10 @@ fn a_killed_run_resumes_to_identical_weights_and_metrics() {
     let whole = tmp.path().join("whole");
     let s = train::train(&cfg, &ds, None, None, &whole, &opts(None)).unwrap();
     assert_eq!(s.steps, 10);
+    assert!(s.last_loss.is_some_and(f64::is_finite));
+    // Run again at its end, it trains nothing and logs no loss.
+    let again = train::train(&cfg, &ds, None, None, &whole, &opts(None)).unwrap();
+    assert_eq!((again.steps, again.last_loss), (10, None));
 
     let cut = tmp.path().join("cut");
     let a = train::train(&cfg, &ds, None, None, &cut, &opts(Some(6))).unwrap();

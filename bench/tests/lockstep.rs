@@ -175,9 +175,10 @@ fn a_network_in_lockstep_writes_the_same_results_twice() {
 
 /// Both runners feed a run's progress meter: every episode counts what
 /// it drove once, so the meter ends at the records' simulated time, and
-/// its estimate of the whole comes down from the budget to that; the
-/// lockstep runner reports the episodes under way every round, not only
-/// as they end.
+/// its estimate of the whole comes down from the budget to that; both
+/// report the episodes under way, not only as they end: the lockstep
+/// runner every round, the one-episode runner every 5 simulated seconds
+/// of each episode.
 #[test]
 fn progress_counts_what_each_episode_drove_once_in_both_runners() {
     use bench::progress::Progress;
@@ -229,7 +230,16 @@ fn progress_counts_what_each_episode_drove_once_in_both_runners() {
         assert_eq!((state.episodes, state.successes), (3, successes));
         let calls = calls.into_inner();
         if batch == 1 {
-            assert_eq!(calls, 0);
+            // One call per 5 s an episode began before its last frame.
+            let every = bench::episode::REPORT_EVERY_S;
+            let whole: usize = (recs.iter())
+                .map(|r| (r.time_s / every).floor() as usize)
+                .sum();
+            assert!(
+                calls <= whole && calls + recs.len() >= whole,
+                "{calls} calls, {whole}"
+            );
+            assert!(calls > 10, "{calls} calls");
         } else {
             assert!(calls > 100, "{calls} calls");
         }

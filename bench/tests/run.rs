@@ -6,9 +6,10 @@ use bench::driver_spec::DriverSpec;
 use bench::judge::{Counts, End};
 use bench::pairs::{self, Side};
 use bench::record::{self, EpisodeKey, EpisodeRecord, EpisodeSpec, Results};
-use bench::runner::{self, Filter, Run};
+use bench::runner::{self, Filter, Run, Underway};
 use bench::suite::Suite;
 use bench::table::{self, Score};
+use std::sync::Mutex;
 
 fn quick() -> (Suite, Vec<runner::EpisodeSpec>) {
     let suite = Suite::named("nocrash").unwrap();
@@ -30,20 +31,46 @@ fn the_expert_runs_episodes_reproducibly_and_a_killed_run_resumes() {
     let tmp = tempfile::tempdir().unwrap();
     let path = tmp.path().join("episodes.jsonl");
     let make = || DriverSpec::Expert.build(1);
-    // Runs what `results` lacks on 2 workers; how many episodes ran.
-    let run =
-        |results: &Results| runner::run(&Run::new(&specs, &suite, results, 2), &make).unwrap();
+    // Runs what `results` lacks on 2 workers; how many episodes ran. What
+    // each worker reports of its episode under way is kept.
+    let reported: Mutex<Vec<(EpisodeKey, f64, f64)>> = Mutex::default();
+    let on_underway = |u: &[Underway<'_>]| {
+        let mut seen = reported.lock().unwrap();
+        seen.extend(u.iter().map(|e| (e.key.clone(), e.time_s, e.timeout_s)));
+    };
+    let run = |results: &Results| {
+        let run = Run::new(&specs, &suite, results, 2).on_underway(&on_underway);
+        runner::run(&run, &make).unwrap()
+    };
     let results = Results::open(&path).unwrap();
     assert_eq!(run(&results), 3);
     drop(results);
     let first = record::read(&path).unwrap();
     assert_eq!(first.len(), 3);
+    let reported = std::mem::take(&mut *reported.lock().unwrap());
     for r in &first {
         assert!(
             r.route_m > 50.0 && r.time_s > 5.0 && r.driven_km > 0.03,
             "{r:?}"
         );
         assert!((r.timeout_s - (0.72 * r.route_m + 20.0)).abs() < 1e-6);
+        // The meter heard of the episode while it ran, every 5 simulated
+        // seconds, not only when it ended.
+        let times: Vec<f64> = (reported.iter())
+            .filter(|(k, _, b)| *k == r.spec.key && *b == r.timeout_s)
+            .map(|&(_, t, _)| t)
+            .collect();
+        let every = bench::episode::REPORT_EVERY_S;
+        // One report per 5 s begun before the last frame (one fewer where
+        // the episode ended on a multiple of 5 s).
+        let whole = (r.time_s / every).floor() as usize;
+        assert!(
+            times.len() == whole || times.len() + 1 == whole,
+            "{times:?} of {r:?}"
+        );
+        for (i, t) in times.iter().enumerate() {
+            assert!(*t >= every * (i + 1) as f64 && *t < r.time_s, "{times:?}");
+        }
     }
     assert!(
         first.iter().any(|r| r.success),

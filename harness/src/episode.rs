@@ -15,7 +15,7 @@ use sim::weather::Weather;
 use sim::world::{Control, Scenario};
 
 use crate::judge::{End, Rules};
-use crate::record::{EpisodeRecord, EpisodeSpec};
+use crate::record::{EpisodeKey, EpisodeRecord, EpisodeSpec};
 use crate::suite::Suite;
 use crate::tape::Tape;
 
@@ -44,6 +44,24 @@ pub struct Camera<'a> {
     /// The town's prepared scene.
     pub scene: &'a TownScene,
 }
+
+/// An episode under way: how far it has driven of its time budget (what
+/// a progress meter is told while episodes run).
+#[derive(Clone, Copy, Debug)]
+pub struct Underway<'a> {
+    /// Which episode.
+    pub key: &'a EpisodeKey,
+    /// Simulated time so far, s.
+    pub time_s: f64,
+    /// Its time budget, s.
+    pub timeout_s: f64,
+}
+
+/// How often, in simulated seconds, the one-episode loop tells its
+/// `report` how far it has driven: often enough that a meter of a run of
+/// minutes-long episodes moves every few wall seconds, seldom enough to
+/// cost nothing beside the frames.
+pub const REPORT_EVERY_S: f64 = 5.0;
 
 /// An episode of a suite under way with its judge: what both runners (one
 /// episode per worker, and lockstep batches) step frame by frame.
@@ -89,6 +107,15 @@ impl Running {
         &self.judged.ep
     }
 
+    /// How far it has driven of its time budget.
+    pub fn underway(&self) -> Underway<'_> {
+        Underway {
+            key: &self.spec.key,
+            time_s: self.ep().world().time(),
+            timeout_s: self.judged.rules().timeout_s,
+        }
+    }
+
     /// Steps one frame with `control` and judges it: the episode's end,
     /// once there is one.
     pub fn step(&mut self, control: Control) -> Option<End> {
@@ -121,16 +148,24 @@ impl Running {
 
     /// Drives the episode to its end with `driver`, rendering the camera
     /// when there is one and taping each frame when asked: the loop of the
-    /// one-episode runner and of a replayed video.
+    /// one-episode runner and of a replayed video. `report` is told how
+    /// far it has driven every [`REPORT_EVERY_S`] simulated seconds (the
+    /// lockstep runner tells its meter after every round instead).
     pub fn drive(
         &mut self,
         weather: &Weather,
         driver: &mut dyn Driver,
         mut camera: Option<Camera>,
         mut tape: Option<&mut Tape>,
+        report: &dyn Fn(&[Underway<'_>]),
     ) -> Result<End, RunError> {
         driver.reset(self.judged.ep.info());
+        let mut next_report_s = REPORT_EVERY_S;
         loop {
+            if self.ep().world().time() >= next_report_s {
+                report(&[self.underway()]);
+                next_report_s += REPORT_EVERY_S;
+            }
             let cam = match camera.as_mut() {
                 Some(c) => Some(
                     c.renderer
@@ -151,7 +186,8 @@ impl Running {
     }
 }
 
-/// Drives one episode to its end and judges it.
+/// Drives one episode to its end and judges it, telling `report` how far
+/// it has got as it goes.
 pub fn run_episode(
     spec: &EpisodeSpec,
     suite: &Suite,
@@ -159,9 +195,10 @@ pub fn run_episode(
     weather: &Weather,
     driver: &mut dyn Driver,
     camera: Option<Camera>,
+    report: &dyn Fn(&[Underway<'_>]),
 ) -> Result<EpisodeRecord, RunError> {
     let mut run = Running::start(spec, suite, town)?;
-    let end = run.drive(weather, driver, camera, None)?;
+    let end = run.drive(weather, driver, camera, None, report)?;
     Ok(run.record(end))
 }
 

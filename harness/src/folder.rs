@@ -58,8 +58,10 @@ pub fn open(
     machine: &Machine,
 ) -> Result<Folder, FolderError> {
     // The identity first, so that a run refused leaves no file of its own
-    // in the other driver's folder.
-    let has_records = !shard::read_all(dir)?.is_empty();
+    // in the other driver's folder. Whether records are there matters only
+    // where no identity is (to adopt them): a big folder with one is read
+    // once, by `open_results`, not twice.
+    let has_records = !dir.join(identity::FILE).exists() && !shard::read_all(dir)?.is_empty();
     let settled = identity::settle(dir, identity, has_records)?;
     let results = shard::open_results(dir, part)?;
     let todo = specs.iter().filter(|s| !results.has(&s.key)).count();
@@ -108,7 +110,7 @@ impl Folder {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::record::fixture::spec;
+    use crate::record::fixture::{ended, spec};
 
     fn machine(cpu: &str) -> Machine {
         Machine {
@@ -144,6 +146,23 @@ mod tests {
             "{:?}",
             f.machines_before
         );
+    }
+
+    #[test]
+    fn records_without_an_identity_are_adopted_once() {
+        let tmp = tempfile::tempdir().unwrap();
+        let specs = [spec(0), spec(1)];
+        // Recorded before identities were kept: episodes, no driver.txt.
+        let old = Results::open(&tmp.path().join("episodes.jsonl")).unwrap();
+        old.append(&ended(&specs[0], 50.0)).unwrap();
+        drop(old);
+        let f = open(tmp.path(), None, &specs, "python a.Policy", &machine("A")).unwrap();
+        assert_eq!((f.todo, f.settled), (1, Settled::Adopted));
+        assert!(f.adopted_note(tmp.path(), "python a.Policy").is_some());
+        drop(f);
+        let f = open(tmp.path(), None, &specs, "python a.Policy", &machine("A")).unwrap();
+        assert_eq!((f.todo, f.settled), (1, Settled::Same));
+        assert!(f.adopted_note(tmp.path(), "python a.Policy").is_none());
     }
 
     #[test]

@@ -360,11 +360,7 @@ fn underway(pool: &[Worker]) -> Vec<Underway<'_>> {
     pool.iter()
         .flat_map(|w| &w.slots)
         .filter_map(|s| s.run.as_ref())
-        .map(|r| Underway {
-            key: &r.spec.key,
-            time_s: r.ep().world().time(),
-            timeout_s: r.judged.rules().timeout_s,
-        })
+        .map(|r| r.underway())
         .collect()
 }
 

@@ -10,6 +10,8 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use sim::driver::Driver;
 use sim::render::{Renderer, TownScene};
 
+/// Where the meters and callbacks of both runners find it.
+pub use crate::episode::Underway;
 use crate::episode::{Assets, Camera, RunError, run_episode};
 pub use crate::record::EpisodeSpec;
 use crate::record::{EpisodeKey, EpisodeRecord, Results};
@@ -137,22 +139,12 @@ pub struct Run<'a> {
     pub video_dir: &'a Path,
     /// Sees every finished record (progress, tallies).
     pub on_done: &'a (dyn Fn(&EpisodeRecord) + Sync),
-    /// Sees the episodes under way after each lockstep round, with how
-    /// far each has driven, so that progress moves while long episodes
-    /// run ([`crate::progress`]); the one-episode-per-worker runner tells
-    /// only `on_done`.
+    /// Sees episodes under way, with how far each has driven, so that
+    /// progress moves while long episodes run ([`crate::progress`]): all
+    /// of them after each lockstep round, and each worker's own episode
+    /// every [`crate::episode::REPORT_EVERY_S`] simulated seconds in the
+    /// one-episode-per-worker runner.
     pub on_underway: &'a (dyn Fn(&[Underway<'_>]) + Sync),
-}
-
-/// An episode under way: how far it has driven of its time budget.
-#[derive(Clone, Copy, Debug)]
-pub struct Underway<'a> {
-    /// Which episode.
-    pub key: &'a EpisodeKey,
-    /// Simulated time so far, s.
-    pub time_s: f64,
-    /// Its time budget, s.
-    pub timeout_s: f64,
 }
 
 /// An `on_done` that does nothing.
@@ -196,7 +188,8 @@ impl<'a> Run<'a> {
         Self { on_done, ..self }
     }
 
-    /// With `on_underway` told the episodes under way after each round.
+    /// With `on_underway` told the episodes under way as they run (see
+    /// the field).
     pub fn on_underway(self, on_underway: &'a (dyn Fn(&[Underway<'_>]) + Sync)) -> Self {
         Self {
             on_underway,
@@ -287,6 +280,7 @@ pub fn run(
                         weather,
                         driver.as_mut(),
                         camera,
+                        run.on_underway,
                     ) {
                         Ok(rec) => {
                             if run.videos.wants(&rec) {

@@ -217,6 +217,7 @@ pub fn record(
     let mut run = Running::start(spec, suite, town)?;
     let mut tape = Tape::default();
     let camera = Camera { renderer, scene };
-    let end = run.drive(weather, driver, Some(camera), Some(&mut tape))?;
+    // A replay is not counted by any meter: its run was, already.
+    let end = run.drive(weather, driver, Some(camera), Some(&mut tape), &|_| {})?;
     tape.write(&run.record(end), run.ep(), dir)
 }

@@ -145,8 +145,10 @@ pub struct MimicTargets {
 pub struct Summary {
     /// Steps done in all.
     pub steps: u64,
-    /// Mean training loss of the last logging interval.
-    pub last_loss: f64,
+    /// Mean training loss of the last logging interval of this process;
+    /// `None` when it logged none (a run resumed at its end, or stopped
+    /// before its first `log_every` steps).
+    pub last_loss: Option<f64>,
     /// Best validation metric and its step.
     pub best: Option<(u64, f64)>,
     /// Early stopping ended the run.
@@ -216,7 +218,7 @@ pub fn train(
     bar.rebase();
     let start_step = progress.step;
     let t0 = Instant::now();
-    let mut last_loss = f64::NAN;
+    let mut last_loss = None;
     let (mut since, mut timed) = (Instant::now(), 0u64);
     if !progress.stopped && progress.step < end {
         let loader = Loader::random(
@@ -253,11 +255,12 @@ pub fn train(
             decay_on_plateau(config, &mut losses, &mut progress, &mut opt, s);
             if s.is_multiple_of(config.log_every) || s == config.max_steps {
                 let r = record(&progress.pending, s, progress.lr, since, timed);
-                last_loss = progress.pending.loss / progress.pending.n.max(1) as f64;
+                let mean = progress.pending.loss / progress.pending.n.max(1) as f64;
+                last_loss = Some(mean);
                 progress.pending = Pending::default();
                 (since, timed) = (Instant::now(), 0);
                 metrics::append(&run.metrics(), &r)?;
-                bar.set_message(format!("loss {last_loss:.4}, lr {:.1e}", progress.lr));
+                bar.set_message(format!("loss {mean:.4}, lr {:.1e}", progress.lr));
             }
             if let Some(v) = &val_set
                 && s.is_multiple_of(config.val_every)
