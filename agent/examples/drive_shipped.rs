@@ -2,7 +2,7 @@
 //! `models/`, render the 200×88 camera every frame, let the network
 //! choose the controls, and print how it went.
 //!
-//! `cargo run --release -p agent --example drive_shipped -- [squeeze|sam|sam-nm|cilrs] [START GOAL]`
+//! `cargo run --release -p agent --example drive_shipped -- [squeeze|sam|sam-nm|cilrs|res-nm] [START GOAL]`
 //! (Town01 spawn points, no traffic, weather 1; default squeeze, 105 → 29).
 
 use std::sync::Arc;

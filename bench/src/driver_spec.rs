@@ -33,11 +33,12 @@ pub enum DriverSpec {
 
 /// The shipped networks the benchmark drives by name: (name, kind, folder
 /// under `models/`).
-pub const SHIPPED: [(&str, &str, &str); 4] = [
+pub const SHIPPED: [(&str, &str, &str); 5] = [
     ("squeeze", "squeeze", "squeeze-cpu"),
     ("sam", "mimic", "sam-cpu"),
     ("sam-nm", "sam-nm", "sam-nm-cpu"),
     ("cilrs", "cilrs", "cilrs-cpu"),
+    ("res-nm", "res-nm", "res-nm-cpu"),
 ];
 
 impl std::str::FromStr for DriverSpec {
@@ -90,7 +91,7 @@ impl std::str::FromStr for DriverSpec {
                 })
             }
             _ => Err(format!(
-                "unknown driver '{s}': expected expert, a shipped network (squeeze, sam, sam-nm, cilrs), squeeze:RUN_DIR, mimic:RUN_DIR, sam-nm:RUN_DIR, cilrs:RUN_DIR, control-mimic:RUN_DIR, res-nm:RUN_DIR, multi-task:RUN_DIR, two-stage:PERCEPTION_RUN+SQUEEZE_RUN or net:RUN_DIR (optionally @stale, @best or @last)"
+                "unknown driver '{s}': expected expert, a shipped network (squeeze, sam, sam-nm, cilrs, res-nm), squeeze:RUN_DIR, mimic:RUN_DIR, sam-nm:RUN_DIR, cilrs:RUN_DIR, control-mimic:RUN_DIR, res-nm:RUN_DIR, multi-task:RUN_DIR, two-stage:PERCEPTION_RUN+SQUEEZE_RUN or net:RUN_DIR (optionally @stale, @best or @last)"
             )),
         }
     }
@@ -193,9 +194,18 @@ impl DriverSpec {
             if let Some(name) = shipped
                 && !path.join("config.ron").exists()
             {
+                // SAM's three are the paper's and scripts/reproduce's; the
+                // other methods are scripts/compare's.
+                let how = match name.as_str() {
+                    "squeeze" | "sam" | "sam-nm" => "scripts/reproduce trains it".to_string(),
+                    _ => format!(
+                        "scripts/compare {name} trains it and `agent ship runs/{name}-s13 --out {}` ships it",
+                        path.display()
+                    ),
+                };
                 return Err(format!(
                     "the shipped network '{name}' is not in this checkout ({} is missing); \
-                     scripts/reproduce trains it, or drive your own run with {kind}:RUN_DIR",
+                     {how}, or drive your own run with {kind}:RUN_DIR",
                     path.display()
                 ));
             }

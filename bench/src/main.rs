@@ -73,7 +73,7 @@ enum DrivePrecision {
 #[derive(Args, Clone)]
 struct RunArgs {
     /// A shipped network (sam, the default: the paper's method; sam-nm,
-    /// squeeze, cilrs: models/*-cpu); expert (the privileged ceiling); or your own run, squeeze:RUN_DIR, mimic:RUN_DIR,
+    /// squeeze, cilrs, res-nm: models/*-cpu); expert (the privileged ceiling); or your own run, squeeze:RUN_DIR, mimic:RUN_DIR,
     /// sam-nm:RUN_DIR, cilrs:RUN_DIR, control-mimic:RUN_DIR, res-nm:RUN_DIR, multi-task:RUN_DIR or net:RUN_DIR, with @stale (default), @best or @last
     /// for the checkpoint.
     #[arg(long, default_value = "sam")]

@@ -4,17 +4,18 @@
 //! this route, 4 weathers × 3 repetitions). SAM-NM does not drive it (it
 //! stands at the start in all 12: README, "Reproducing SAM"), nor does
 //! CILRS (it stands there too, in all 4 episodes of its first repetition:
-//! README, "The other methods and the ablations"), so for those two this
-//! test holds only what they do now: the file loads by name and the
-//! episode runs to its end without an error.
+//! README, "The other methods and the ablations"), nor Res-NM (the same
+//! in all 4 of its first repetition), so for those three this test holds
+//! only what they do now: the file loads by name and the episode runs to
+//! its end without an error.
 
 use bench::driver_spec::{DriverSpec, SHIPPED};
 use bench::record::{self, Results};
 use bench::runner::{self, Filter, Run};
 use bench::suite::Suite;
 
-/// The shipped networks measured to reach this route's goal (add SAM-NM
-/// and CILRS here once they drive).
+/// The shipped networks measured to reach this route's goal (add SAM-NM,
+/// CILRS and Res-NM here once they drive).
 const REACHES_GOAL: [&str; 2] = ["squeeze", "sam"];
 
 #[test]
