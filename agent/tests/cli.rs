@@ -101,24 +101,17 @@ fn every_training_command_of_the_scripts_parses() {
 
 /// The first steps `scripts/compare` skips: committed as
 /// `models/NAME-cpu-step1` where `runs/NAME-cpu` is absent (its
-/// `committed`), which a fresh clone and a working checkout differ in.
+/// `committed`, which guards every network's first step), which a fresh
+/// clone and a working checkout differ in.
 fn committed_first_steps() -> usize {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
-    let names = [
-        "cilrs",
-        "res-nm",
-        "multi-task",
-        "control-mimic",
-        "perception",
-        "feature-mimic",
-        "two-stage-f",
-        "efficient-seg",
-    ];
-    names
-        .iter()
-        .filter(|n| {
-            root.join(format!("models/{n}-cpu-step1")).is_dir()
-                && !root.join(format!("runs/{n}-cpu")).is_dir()
-        })
+    let Ok(models) = std::fs::read_dir(root.join("models")) else {
+        return 0;
+    };
+    models
+        .filter_map(|e| e.ok()?.file_name().into_string().ok())
+        .filter_map(|f| f.strip_suffix("-cpu-step1").map(str::to_string))
+        .filter(|n| root.join(format!("models/{n}-cpu-step1")).is_dir())
+        .filter(|n| !root.join(format!("runs/{n}-cpu")).is_dir())
         .count()
 }

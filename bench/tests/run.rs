@@ -33,10 +33,10 @@ fn the_expert_runs_episodes_reproducibly_and_a_killed_run_resumes() {
     let make = || DriverSpec::Expert.build(1);
     // Runs what `results` lacks on 2 workers; how many episodes ran. What
     // each worker reports of its episode under way is kept.
-    let reported: Mutex<Vec<(EpisodeKey, f64, f64)>> = Mutex::default();
+    let reported: Mutex<Vec<(EpisodeKey, f64)>> = Mutex::default();
     let on_underway = |u: &[Underway<'_>]| {
         let mut seen = reported.lock().unwrap();
-        seen.extend(u.iter().map(|e| (e.key.clone(), e.time_s, e.timeout_s)));
+        seen.extend(u.iter().map(|e| (e.key.clone(), e.time_s)));
     };
     let run = |results: &Results| {
         let run = Run::new(&specs, &suite, results, 2).on_underway(&on_underway);
@@ -57,8 +57,8 @@ fn the_expert_runs_episodes_reproducibly_and_a_killed_run_resumes() {
         // The meter heard of the episode while it ran, every 5 simulated
         // seconds, not only when it ended.
         let times: Vec<f64> = (reported.iter())
-            .filter(|(k, _, b)| *k == r.spec.key && *b == r.timeout_s)
-            .map(|&(_, t, _)| t)
+            .filter(|(k, _)| *k == r.spec.key)
+            .map(|&(_, t)| t)
             .collect();
         let every = bench::episode::REPORT_EVERY_S;
         // One report per 5 s begun before the last frame (one fewer where

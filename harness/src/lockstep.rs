@@ -360,7 +360,7 @@ fn underway(pool: &[Worker]) -> Vec<Underway<'_>> {
     pool.iter()
         .flat_map(|w| &w.slots)
         .filter_map(|s| s.run.as_ref())
-        .map(|r| r.underway())
+        .map(Running::underway)
         .collect()
 }
 
