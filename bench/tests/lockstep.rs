@@ -193,7 +193,9 @@ fn progress_counts_what_each_episode_drove_once_in_both_runners() {
         let results = Results::open(&path).unwrap();
         let run = Run::new(&specs, &suite, &results, 2);
         let budget = run.budget_s().unwrap();
-        let progress = Progress::with_meter(meter::Meter::hidden(), budget, specs.len());
+        let budgets = run.budgets().unwrap();
+        assert_eq!(budgets.len(), specs.len());
+        let progress = Progress::with_meter(meter::Meter::hidden(), budgets);
         let calls = AtomicUsize::new(0);
         let on_done = |r: &EpisodeRecord| progress.done(r);
         let on_underway = |u: &[Underway<'_>]| {

@@ -21,6 +21,8 @@
 //!   those expected (it moves every round, not only when episodes end).
 //! - [`survival`]: how much of its budget an episode is expected to drive
 //!   (Kaplan–Meier over the run's episodes so far), for that meter.
+//! - [`twins`]: the same, read from the same episode's other repetitions
+//!   where one is known.
 //! - [`record`]: `episodes.jsonl`, appended per episode, resumable.
 //! - [`folder`]: a results folder opened to drive into (records so far,
 //!   identity checked, machine listed), for `bench` and the Python
@@ -66,4 +68,5 @@ pub mod suite;
 pub mod survival;
 pub mod table;
 pub mod tape;
+pub mod twins;
 pub mod video;

@@ -14,10 +14,12 @@
 //! So the meter counts only what is driven, which wall time follows, and
 //! its length is what the run is expected to drive in all: what it has
 //! driven, plus, for each episode under way and each not started, the
-//! share of its budget that episodes are expected to drive from where it
-//! stands ([`crate::survival`], Kaplan–Meier over the shares driven so
-//! far). The length shrinks as episodes end early; once every episode
-//! has ended it is what was driven.
+//! share of its budget it is expected to drive from where it stands: what
+//! the same episode drove in the run's other repetitions where one is
+//! known ([`crate::twins`]), otherwise what episodes drive from there
+//! ([`crate::survival`], Kaplan–Meier over the shares driven so far). The
+//! length shrinks as episodes end early; once every episode has ended it
+//! is what was driven.
 
 use std::collections::BTreeMap;
 use std::sync::Mutex;
@@ -29,13 +31,13 @@ use crate::judge::End;
 use crate::record::{EpisodeKey, EpisodeRecord};
 use crate::runner::{Run, Underway};
 use crate::survival::Survival;
+use crate::twins::Twins;
 
 /// The meter and tallies of one run; feed it through
 /// [`Progress::underway`] (`Run::on_underway`) and [`Progress::done`]
 /// (`Run::on_done`).
 pub struct Progress {
     meter: Meter,
-    budget_s: f64,
     /// Episodes to run.
     todo: usize,
     state: Mutex<Counted>,
@@ -59,6 +61,8 @@ pub struct State {
 #[derive(Default)]
 struct Counted {
     state: State,
+    /// Episodes not started yet, with their budgets.
+    unstarted: BTreeMap<EpisodeKey, f64>,
     /// Episodes under way: (simulated time, timeout) of each.
     under_way: BTreeMap<EpisodeKey, (f64, f64)>,
     /// The share of its budget each episode that ended before its
@@ -66,18 +70,22 @@ struct Counted {
     ended: Vec<f64>,
     /// … and how many ran to their timeouts (a share of 1 each).
     timeouts: usize,
-    /// The finished episodes' budgets, summed.
-    ended_budget_s: f64,
+    /// The same shares by route, weather and traffic.
+    twins: Twins,
 }
 
 impl Counted {
     /// A finished episode's share of its budget, as evidence.
     fn observe(&mut self, rec: &EpisodeRecord) {
-        if rec.end == End::Timeout {
+        let x = if rec.end == End::Timeout {
             self.timeouts += 1;
+            1.0
         } else {
-            self.ended.push(share(rec.time_s, rec.timeout_s).min(1.0));
-        }
+            let x = share(rec.time_s, rec.timeout_s).min(1.0);
+            self.ended.push(x);
+            x
+        };
+        self.twins.observe(&rec.spec.key, x);
     }
 }
 
@@ -85,9 +93,10 @@ impl Progress {
     /// A meter on stderr (a bar on a terminal, lines in a log) labelled
     /// `label` over the episodes of `run` not yet recorded.
     pub fn new(label: &str, run: &Run) -> Result<Self, RunError> {
-        let budget_s = run.budget_s()?;
-        let meter = Meter::new(label, Self::length(budget_s), "sim-s");
-        Ok(Self::with_meter(meter, budget_s, run.pending().len()).knowing(&run.results.records))
+        let budgets = run.budgets()?;
+        let total: f64 = budgets.iter().map(|(_, b)| b).sum();
+        let meter = Meter::new(label, Self::length(total), "sim-s");
+        Ok(Self::with_meter(meter, budgets).knowing(&run.results.records))
     }
 
     /// The same, with the episodes `earlier` runs recorded as evidence of
@@ -104,15 +113,16 @@ impl Progress {
         self
     }
 
-    /// The same over `meter`, for `todo` episodes whose timeouts sum to
-    /// `budget_s`.
-    pub fn with_meter(meter: Meter, budget_s: f64, todo: usize) -> Self {
+    /// The same over `meter`, for the episodes `budgets` names, each with
+    /// its timeout ([`Run::budgets`]).
+    pub fn with_meter(meter: Meter, budgets: Vec<(EpisodeKey, f64)>) -> Self {
+        let todo = budgets.len();
         let mut counted = Counted::default();
-        counted.state.expected_s = budget_s;
-        meter.set_length(Self::length(budget_s));
+        counted.state.expected_s = budgets.iter().map(|(_, b)| b).sum();
+        counted.unstarted = budgets.into_iter().collect();
+        meter.set_length(Self::length(counted.state.expected_s));
         Self {
             meter,
-            budget_s,
             todo,
             state: Mutex::new(counted),
         }
@@ -132,6 +142,7 @@ impl Progress {
             let was = match c.under_way.get_mut(e.key) {
                 Some(v) => std::mem::replace(v, (e.time_s, e.timeout_s)).0,
                 None => {
+                    c.unstarted.remove(e.key);
                     c.under_way.insert(e.key.clone(), (e.time_s, e.timeout_s));
                     0.0
                 }
@@ -146,9 +157,9 @@ impl Progress {
     pub fn done(&self, rec: &EpisodeRecord) {
         let mut c = self.lock();
         let was = c.under_way.remove(&rec.spec.key).map_or(0.0, |(t, _)| t);
+        c.unstarted.remove(&rec.spec.key);
         c.state.driven_s += rec.time_s - was;
         c.observe(rec);
-        c.ended_budget_s += rec.timeout_s;
         c.state.episodes += 1;
         c.state.successes += usize::from(rec.success);
         self.meter.set_message(format!(
@@ -178,20 +189,23 @@ impl Progress {
     }
 
     /// What has been driven, plus what the episodes under way and those
-    /// not started are expected to drive.
+    /// not started are expected to drive: as their twins in other
+    /// repetitions drove where those are known, as all episodes do
+    /// otherwise.
     fn expected_s(&self, c: &Counted) -> f64 {
         let shares: Vec<f64> = c.under_way.values().map(|&(t, b)| share(t, b)).collect();
         let lasted: Vec<f64> = (shares.iter().copied())
             .chain(std::iter::repeat_n(1.0, c.timeouts))
             .collect();
         let survival = Survival::fit(&c.ended, &lasted);
-        let (mut rest, mut started_s) = (0.0, c.ended_budget_s);
-        for (&(_, b), &x) in c.under_way.values().zip(&shares) {
-            rest += b * survival.expected_rest(x, 1.0);
-            started_s += b;
-        }
-        let unstarted_s = (self.budget_s - started_s).max(0.0);
-        c.state.driven_s + rest + unstarted_s * survival.expected_rest(0.0, 1.0)
+        let rest = |key: &EpisodeKey, x: f64| {
+            (c.twins.rest(key, x)).unwrap_or_else(|| survival.expected_rest(x, 1.0))
+        };
+        let under_way: f64 = (c.under_way.iter().zip(&shares))
+            .map(|((key, &(_, b)), &x)| b * rest(key, x))
+            .sum();
+        let unstarted: f64 = c.unstarted.iter().map(|(key, &b)| b * rest(key, 0.0)).sum();
+        c.state.driven_s + under_way + unstarted
     }
 
     fn lock(&self) -> std::sync::MutexGuard<'_, Counted> {
@@ -221,8 +235,7 @@ mod tests {
     /// really driven.
     fn simulate(shares: &[f64], slots: usize) -> (Vec<(f64, f64)>, f64) {
         let specs: Vec<EpisodeSpec> = (0..shares.len()).map(fixture::spec).collect();
-        let budget = 100.0 * shares.len() as f64;
-        let p = Progress::with_meter(Meter::hidden(), budget, shares.len());
+        let p = Progress::with_meter(Meter::hidden(), budgets(&specs));
         let mut live: Vec<(usize, f64)> = Vec::new();
         let (mut next, mut trace) = (0, Vec::new());
         loop {
@@ -258,15 +271,64 @@ mod tests {
         (trace, total)
     }
 
+    /// Each of `specs` with a budget of 100 s (the fixture's timeout).
+    fn budgets(specs: &[EpisodeSpec]) -> Vec<(EpisodeKey, f64)> {
+        specs.iter().map(|s| (s.key.clone(), 100.0)).collect()
+    }
+
+    /// `spec` in repetition `rep`.
+    fn in_rep(mut spec: EpisodeSpec, rep: u32) -> EpisodeSpec {
+        spec.key.rep = rep;
+        spec
+    }
+
     #[test]
     fn a_resumed_run_starts_from_what_its_folder_recorded() {
-        let earlier: Vec<EpisodeRecord> = (0..4)
+        let earlier: Vec<EpisodeRecord> = (4..8)
             .map(|pose| fixture::ended(&fixture::spec(pose), 50.0))
             .collect();
-        let p = Progress::with_meter(Meter::hidden(), 1000.0, 10).knowing(&earlier);
+        let specs: Vec<EpisodeSpec> = (0..10).map(|p| in_rep(fixture::spec(p), 1)).collect();
+        let p = Progress::with_meter(Meter::hidden(), budgets(&specs)).knowing(&earlier);
         let s = p.state();
         assert_eq!((s.driven_s, s.episodes), (0.0, 0));
         assert!((s.expected_s - 500.0).abs() < 1e-9, "{}", s.expected_s);
+    }
+
+    /// The bias twins remove: the long routes first, which crash early,
+    /// then the short ones, which stand to their timeouts. Pooled, the
+    /// short ones would be expected to crash early too; their twins in
+    /// the folder's earlier repetition say they stand.
+    #[test]
+    fn an_episode_is_expected_to_drive_as_its_twin_did() {
+        let earlier: Vec<EpisodeRecord> = (0..4)
+            .map(|pose| fixture::ended(&fixture::spec(pose), if pose < 2 { 10.0 } else { 100.0 }))
+            .collect();
+        let specs: Vec<EpisodeSpec> = (0..4).map(|p| in_rep(fixture::spec(p), 1)).collect();
+        let p = Progress::with_meter(Meter::hidden(), budgets(&specs)).knowing(&earlier);
+        let expected = p.state().expected_s;
+        assert!((expected - 220.0).abs() < 1e-9, "{expected}");
+        // The crashers end as their twins did; pooled, the evidence is now
+        // four crashes at 0.1 and two timeouts, but the two left have
+        // twins that stood: all of their budgets.
+        for spec in &specs[..2] {
+            p.done(&fixture::ended(spec, 10.0));
+        }
+        let s = p.state();
+        assert!((s.expected_s - 220.0).abs() < 1e-9, "{}", s.expected_s);
+        // Under way past what a crasher's twin drove, the pooled estimate
+        // takes over: one at 20 s of a route whose twin crashed at 10.
+        let extra = in_rep(fixture::spec(0), 2);
+        let p = Progress::with_meter(Meter::hidden(), budgets(std::slice::from_ref(&extra)))
+            .knowing(&earlier);
+        p.underway(&[Underway {
+            key: &extra.key,
+            time_s: 20.0,
+            timeout_s: 100.0,
+        }]);
+        let s = p.state();
+        // Pooled, past 0.2 only the two timeouts (and this one) are left:
+        // it drives to its timeout.
+        assert!((s.expected_s - 100.0).abs() < 1e-9, "{}", s.expected_s);
     }
 
     #[test]
