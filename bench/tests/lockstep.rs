@@ -192,9 +192,9 @@ fn progress_counts_what_each_episode_drove_once_in_both_runners() {
         let path = tmp.path().join(format!("batch{batch}.jsonl"));
         let results = Results::open(&path).unwrap();
         let run = Run::new(&specs, &suite, &results, 2);
-        let budget = run.budget_s().unwrap();
         let budgets = run.budgets().unwrap();
         assert_eq!(budgets.len(), specs.len());
+        let budget: f64 = budgets.iter().map(|(_, b)| b).sum();
         let progress = Progress::with_meter(meter::Meter::hidden(), budgets);
         let calls = AtomicUsize::new(0);
         let on_done = |r: &EpisodeRecord| progress.done(r);

@@ -16,7 +16,10 @@
 //!
 //! With `--rep N` it replays repetition N knowing the records of the
 //! repetitions before it, as `bench … --reps N+1 --first-rep N` would
-//! find them in its folder (`--alone`: knowing nothing, as a first run).
+//! find them in its results file (`--alone`: knowing nothing, as a first
+//! run). Only the meter and the pooled column use that knowledge; budget
+//! counting and Kaplan–Meier in seconds see this repetition alone, as
+//! they were measured.
 //!
 //! `cargo run --release -p harness --example progress_replay --
 //! models/cilrs-cpu/results/nocrash/cilrs/episodes.jsonl [--slots 32]

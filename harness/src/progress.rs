@@ -14,12 +14,18 @@
 //! So the meter counts only what is driven, which wall time follows, and
 //! its length is what the run is expected to drive in all: what it has
 //! driven, plus, for each episode under way and each not started, the
-//! share of its budget it is expected to drive from where it stands: what
-//! the same episode drove in the run's other repetitions where one is
-//! known ([`crate::twins`]), otherwise what episodes drive from there
+//! share of its budget it is expected to drive from where it stands: how
+//! much further its twins went, the same episode in the repetitions its
+//! results file held before the run, where one got that far
+//! ([`crate::twins`]); otherwise what episodes drive from there
 //! ([`crate::survival`], Kaplan–Meier over the shares driven so far). The
 //! length shrinks as episodes end early; once every episode has ended it
 //! is what was driven.
+//!
+//! Twins are read only from before the run: within a run the twins that
+//! finish first are the ones that ended early, the bias the pooled
+//! estimate's censoring exists to avoid (replayed as one `--reps 3` run,
+//! they made the estimate no better and in places a few points worse).
 
 use std::collections::BTreeMap;
 use std::sync::Mutex;
@@ -70,22 +76,22 @@ struct Counted {
     ended: Vec<f64>,
     /// … and how many ran to their timeouts (a share of 1 each).
     timeouts: usize,
-    /// The same shares by route, weather and traffic.
+    /// The shares of the episodes recorded before the run, by route,
+    /// weather and traffic.
     twins: Twins,
 }
 
 impl Counted {
-    /// A finished episode's share of its budget, as evidence.
-    fn observe(&mut self, rec: &EpisodeRecord) {
-        let x = if rec.end == End::Timeout {
+    /// A finished episode's share of its budget, as evidence; returns it.
+    fn observe(&mut self, rec: &EpisodeRecord) -> f64 {
+        if rec.end == End::Timeout {
             self.timeouts += 1;
             1.0
         } else {
             let x = share(rec.time_s, rec.timeout_s).min(1.0);
             self.ended.push(x);
             x
-        };
-        self.twins.observe(&rec.spec.key, x);
+        }
     }
 }
 
@@ -106,7 +112,8 @@ impl Progress {
     pub fn knowing(self, earlier: &[EpisodeRecord]) -> Self {
         let mut c = self.lock();
         for rec in earlier {
-            c.observe(rec);
+            let x = c.observe(rec);
+            c.twins.observe(&rec.spec.key, x);
         }
         self.show(&mut c);
         drop(c);
@@ -189,22 +196,23 @@ impl Progress {
     }
 
     /// What has been driven, plus what the episodes under way and those
-    /// not started are expected to drive: as their twins in other
-    /// repetitions drove where those are known, as all episodes do
-    /// otherwise.
+    /// not started are expected to drive: as their twins drove where one
+    /// got that far, as all episodes do otherwise.
     fn expected_s(&self, c: &Counted) -> f64 {
         let shares: Vec<f64> = c.under_way.values().map(|&(t, b)| share(t, b)).collect();
         let lasted: Vec<f64> = (shares.iter().copied())
             .chain(std::iter::repeat_n(1.0, c.timeouts))
             .collect();
         let survival = Survival::fit(&c.ended, &lasted);
-        let rest = |key: &EpisodeKey, x: f64| {
-            (c.twins.rest(key, x)).unwrap_or_else(|| survival.expected_rest(x, 1.0))
-        };
         let under_way: f64 = (c.under_way.iter().zip(&shares))
-            .map(|((key, &(_, b)), &x)| b * rest(key, x))
+            .map(|((key, &(_, b)), &x)| {
+                b * (c.twins.rest(key, x)).unwrap_or_else(|| survival.expected_rest(x, 1.0))
+            })
             .sum();
-        let unstarted: f64 = c.unstarted.iter().map(|(key, &b)| b * rest(key, 0.0)).sum();
+        let fresh = survival.expected_rest(0.0, 1.0);
+        let unstarted: f64 = (c.unstarted.iter())
+            .map(|(key, &b)| b * c.twins.rest(key, 0.0).unwrap_or(fresh))
+            .sum();
         c.state.driven_s + under_way + unstarted
     }
 
@@ -294,29 +302,37 @@ mod tests {
         assert!((s.expected_s - 500.0).abs() < 1e-9, "{}", s.expected_s);
     }
 
-    /// The bias twins remove: the long routes first, which crash early,
-    /// then the short ones, which stand to their timeouts. Pooled, the
-    /// short ones would be expected to crash early too; their twins in
-    /// the folder's earlier repetition say they stand.
+    /// The bias twins remove: the episodes that end early finish first,
+    /// and pooled with them the ones that stand to their timeouts look
+    /// short; their twins in the results file's earlier repetition say
+    /// they stand.
     #[test]
     fn an_episode_is_expected_to_drive_as_its_twin_did() {
+        // Repetition 0: poses 0 and 1 reached their goals at 10 s, 2 and
+        // 3 stood to their 100-s timeouts.
         let earlier: Vec<EpisodeRecord> = (0..4)
             .map(|pose| fixture::ended(&fixture::spec(pose), if pose < 2 { 10.0 } else { 100.0 }))
             .collect();
         let specs: Vec<EpisodeSpec> = (0..4).map(|p| in_rep(fixture::spec(p), 1)).collect();
-        let p = Progress::with_meter(Meter::hidden(), budgets(&specs)).knowing(&earlier);
+        // Only the two that stood left to run: all of their budgets
+        // (pooled, (0.1 + 0.1 + 1 + 1) / 4 of them: 110 s).
+        let p = Progress::with_meter(Meter::hidden(), budgets(&specs[2..])).knowing(&earlier);
         let expected = p.state().expected_s;
-        assert!((expected - 220.0).abs() < 1e-9, "{expected}");
-        // The crashers end as their twins did; pooled, the evidence is now
-        // four crashes at 0.1 and two timeouts, but the two left have
-        // twins that stood: all of their budgets.
+        assert!((expected - 200.0).abs() < 1e-9, "{expected}");
+        // All four: the first two end early as their twins did, in their
+        // first round; pooled, the evidence is then four early ends at 0.1
+        // and two timeouts (100 s in all), but the two left have twins
+        // that stood.
+        let p = Progress::with_meter(Meter::hidden(), budgets(&specs)).knowing(&earlier);
         for spec in &specs[..2] {
             p.done(&fixture::ended(spec, 10.0));
         }
         let s = p.state();
         assert!((s.expected_s - 220.0).abs() < 1e-9, "{}", s.expected_s);
-        // Under way past what a crasher's twin drove, the pooled estimate
-        // takes over: one at 20 s of a route whose twin crashed at 10.
+        // Under way past where its only twin ended, the pooled estimate
+        // takes over: one at 20 s of a route whose twin ended at 10. Past
+        // 0.2 only the two timeouts (and this one) are left, so it drives
+        // to its timeout: 100 s (110 if it were still counted unstarted).
         let extra = in_rep(fixture::spec(0), 2);
         let p = Progress::with_meter(Meter::hidden(), budgets(std::slice::from_ref(&extra)))
             .knowing(&earlier);
@@ -326,14 +342,14 @@ mod tests {
             timeout_s: 100.0,
         }]);
         let s = p.state();
-        // Pooled, past 0.2 only the two timeouts (and this one) are left:
-        // it drives to its timeout.
         assert!((s.expected_s - 100.0).abs() < 1e-9, "{}", s.expected_s);
     }
 
     #[test]
     fn the_meter_ends_at_what_was_driven() {
-        let shares = [0.3, 1.0, 0.05, 0.7, 1.0, 0.5];
+        // 0.005: an episode that ends in its first round, never seen under
+        // way.
+        let shares = [0.3, 1.0, 0.05, 0.005, 0.7, 1.0, 0.5];
         let (trace, total) = simulate(&shares, 2);
         let (driven, expected) = *trace.last().unwrap();
         assert!((driven - total).abs() < 1e-9, "{driven} vs {total}");

@@ -203,16 +203,10 @@ impl<'a> Run<'a> {
         self.specs.iter().filter(|s| !results.has(&s.key)).collect()
     }
 
-    /// The simulated time the episodes not yet recorded are given: the
-    /// sum of their timeouts, the most a run can drive (what a progress
-    /// meter expects before any episode has ended).
-    pub fn budget_s(&self) -> Result<f64, RunError> {
-        Ok(self.budgets()?.iter().map(|(_, b)| b).sum())
-    }
-
-    /// Each episode not yet recorded with its timeout, in plan order.
-    /// Loads only the towns those episodes need, and nothing when none is
-    /// left.
+    /// Each episode not yet recorded with its timeout, in plan order: the
+    /// timeouts' sum is the most a run can drive (what a progress meter
+    /// expects before any episode has ended). Loads only the towns those
+    /// episodes need, and nothing when none is left.
     pub fn budgets(&self) -> Result<Vec<(EpisodeKey, f64)>, RunError> {
         let pending: Vec<EpisodeSpec> = self.pending().into_iter().cloned().collect();
         if pending.is_empty() {

@@ -10,10 +10,9 @@
 //! out about a sixth short. Another repetition of the same route, weather
 //! and traffic (only the traffic seed differs) is far better evidence: a
 //! driver that stands at a start stands there in every repetition, and
-//! one that reaches a goal takes about as long. Where a twin is known —
-//! a resumed run's folder holds the earlier repetitions, and a run of
-//! several finishes one repetition's episode before another's — its
-//! share stands in for the pooled one.
+//! one that reaches a goal takes about as long. Where the results file
+//! holds the earlier repetitions (`--first-rep`, or a resumed run), the
+//! twins' shares stand in for the pooled one.
 
 use std::collections::BTreeMap;
 
@@ -37,11 +36,10 @@ impl Twins {
     /// further they went. `None` where no twin drove past `x` (none
     /// known, or all ended before: this one is not like them).
     pub fn rest(&self, key: &EpisodeKey, x: f64) -> Option<f64> {
-        let further: Vec<f64> = (self.shares.get(&Self::route(key))?.iter())
+        let (n, sum) = (self.shares.get(&Self::route(key))?.iter())
             .filter(|&&s| s > x)
-            .map(|&s| s - x)
-            .collect();
-        (!further.is_empty()).then(|| further.iter().sum::<f64>() / further.len() as f64)
+            .fold((0usize, 0.0), |(n, sum), &s| (n + 1, sum + (s - x)));
+        (n > 0).then(|| sum / n as f64)
     }
 
     /// What the twins of `key` share: everything but the repetition.
