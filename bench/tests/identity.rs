@@ -40,3 +40,49 @@ fn a_network_is_identified_by_its_weights_and_settings_not_its_path() {
     std::fs::write(&cfg, format!("{text}\n")).unwrap();
     assert_ne!(id(&a), id(&b));
 }
+
+#[test]
+fn a_squeeze_run_on_a_perception_runs_estimates_is_identified_by_both() {
+    let shipped = agent::ship::shipped_dir("squeeze-cpu");
+    let tmp = tempfile::tempdir().unwrap();
+    let copy = |to: &std::path::Path| {
+        std::fs::create_dir_all(to).unwrap();
+        for f in ["config.ron", "stale.ckpt"] {
+            std::fs::copy(shipped.join(f), to.join(f)).unwrap();
+        }
+    };
+    // The perception run's identity only reads its files, so any run's
+    // files stand in for one.
+    let (perception, run) = (tmp.path().join("perception"), tmp.path().join("run"));
+    copy(&perception);
+    copy(&run);
+    let cfg = run.join("config.ron");
+    let text = std::fs::read_to_string(&cfg).unwrap();
+    let named = text.replacen(
+        "net: Squeeze,",
+        &format!(
+            "net: Squeeze,\n    perception: Some({:?}),",
+            perception.display().to_string()
+        ),
+        1,
+    );
+    assert_ne!(named, text, "the shipped config names its network");
+    std::fs::write(&cfg, named).unwrap();
+    let id = || {
+        format!("squeeze:{}", run.display())
+            .parse::<DriverSpec>()
+            .unwrap()
+            .identity()
+            .unwrap()
+    };
+    let before = id();
+    assert!(before.contains(" perception stale.ckpt "), "{before}");
+    // The perception network retrained: this run's files are unchanged,
+    // the driver is not.
+    let ckpt = perception.join("stale.ckpt");
+    let mut bytes = std::fs::read(&ckpt).unwrap();
+    let mid = bytes.len() / 2;
+    bytes[mid] ^= 1;
+    std::fs::write(&ckpt, &bytes).unwrap();
+    assert_ne!(before, id());
+}

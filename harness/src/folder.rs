@@ -58,11 +58,10 @@ pub fn open(
     machine: &Machine,
 ) -> Result<Folder, FolderError> {
     // The identity first, so that a run refused leaves no file of its own
-    // in the other driver's folder. Whether records are there matters only
-    // where no identity is (to adopt them): a big folder with one is read
-    // once, by `open_results`, not twice.
-    let has_records = !dir.join(identity::FILE).exists() && !shard::read_all(dir)?.is_empty();
-    let settled = identity::settle(dir, identity, has_records)?;
+    // in the other driver's folder.
+    let settled = identity::settle(dir, identity, || -> Result<bool, FolderError> {
+        Ok(!shard::read_all(dir)?.is_empty())
+    })?;
     let results = shard::open_results(dir, part)?;
     let todo = specs.iter().filter(|s| !results.has(&s.key)).count();
     let machines_before = if todo > 0 {
@@ -163,6 +162,24 @@ mod tests {
         let f = open(tmp.path(), None, &specs, "python a.Policy", &machine("A")).unwrap();
         assert_eq!((f.todo, f.settled), (1, Settled::Same));
         assert!(f.adopted_note(tmp.path(), "python a.Policy").is_none());
+    }
+
+    #[test]
+    fn unreadable_records_without_an_identity_get_none() {
+        let tmp = tempfile::tempdir().unwrap();
+        std::fs::write(tmp.path().join("episodes.jsonl"), "{not a record\n").unwrap();
+        let err = open(
+            tmp.path(),
+            None,
+            &[spec(0)],
+            "python a.Policy",
+            &machine("A"),
+        )
+        .err()
+        .expect("refused");
+        assert!(matches!(err, FolderError::Records(_)), "{err}");
+        // Not adopted by a driver that never read them.
+        assert!(!tmp.path().join(identity::FILE).exists());
     }
 
     #[test]

@@ -48,9 +48,15 @@ pub enum Settled {
 }
 
 /// Checks that the results folder `dir` was written by the driver
-/// `identity` (one line) and records it where nothing is recorded yet;
-/// `has_records` says whether the folder holds episodes already.
-pub fn settle(dir: &Path, identity: &str, has_records: bool) -> Result<Settled, IdentityError> {
+/// `identity` (one line) and records it where nothing is recorded yet.
+/// `has_records` says whether the folder holds episodes already; it is
+/// asked only where no identity is recorded (to tell [`Settled::New`] from
+/// [`Settled::Adopted`]), so that a big folder with one is not read for it.
+pub fn settle<E: From<IdentityError>>(
+    dir: &Path,
+    identity: &str,
+    has_records: impl FnOnce() -> Result<bool, E>,
+) -> Result<Settled, E> {
     let path = dir.join(FILE);
     match std::fs::read_to_string(&path) {
         Ok(text) if text.trim() == identity.trim() => Ok(Settled::Same),
@@ -58,19 +64,23 @@ pub fn settle(dir: &Path, identity: &str, has_records: bool) -> Result<Settled, 
             dir: dir.to_path_buf(),
             recorded: text.trim().to_string(),
             now: identity.trim().to_string(),
-        }),
+        }
+        .into()),
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            // Asked before anything is written: a folder whose records
+            // cannot be read gets no identity file either.
+            let adopted = has_records()?;
             std::fs::create_dir_all(dir).map_err(|e| IdentityError::Io(dir.to_path_buf(), e))?;
             let line = format!("{}\n", identity.trim());
             sim::fsutil::write_atomic(&path, line.as_bytes())
                 .map_err(|e| IdentityError::Io(path.clone(), e))?;
-            Ok(if has_records {
+            Ok(if adopted {
                 Settled::Adopted
             } else {
                 Settled::New
             })
         }
-        Err(e) => Err(IdentityError::Io(path, e)),
+        Err(e) => Err(IdentityError::Io(path, e).into()),
     }
 }
 
@@ -78,24 +88,35 @@ pub fn settle(dir: &Path, identity: &str, has_records: bool) -> Result<Settled, 
 mod tests {
     use super::*;
 
+    /// `has_records` for a folder whose answer is known.
+    fn known(records: bool) -> impl FnOnce() -> Result<bool, IdentityError> {
+        move || Ok(records)
+    }
+
     #[test]
     fn a_new_folder_records_its_driver_and_accepts_it_again() {
         let tmp = tempfile::tempdir().unwrap();
         let dir = tmp.path().join("results/nocrash/sam");
-        assert_eq!(settle(&dir, "mimic abc", false).unwrap(), Settled::New);
+        assert_eq!(
+            settle(&dir, "mimic abc", known(false)).unwrap(),
+            Settled::New
+        );
         assert_eq!(
             std::fs::read_to_string(dir.join(FILE)).unwrap(),
             "mimic abc\n"
         );
-        assert_eq!(settle(&dir, "mimic abc", true).unwrap(), Settled::Same);
+        assert_eq!(
+            settle(&dir, "mimic abc", known(true)).unwrap(),
+            Settled::Same
+        );
     }
 
     #[test]
     fn another_driver_under_the_same_name_is_refused_and_nothing_changes() {
         let tmp = tempfile::tempdir().unwrap();
         let dir = tmp.path();
-        settle(dir, "mimic abc", false).unwrap();
-        let err = settle(dir, "mimic def", true).unwrap_err();
+        settle(dir, "mimic abc", known(false)).unwrap();
+        let err = settle(dir, "mimic def", known(true)).unwrap_err();
         let msg = err.to_string();
         assert!(
             msg.contains("mimic abc") && msg.contains("mimic def") && msg.contains("--results"),
@@ -112,9 +133,12 @@ mod tests {
     fn records_from_before_identities_are_adopted() {
         let tmp = tempfile::tempdir().unwrap();
         assert_eq!(
-            settle(tmp.path(), "expert", true).unwrap(),
+            settle(tmp.path(), "expert", known(true)).unwrap(),
             Settled::Adopted
         );
-        assert_eq!(settle(tmp.path(), "expert", true).unwrap(), Settled::Same);
+        assert_eq!(
+            settle(tmp.path(), "expert", known(true)).unwrap(),
+            Settled::Same
+        );
     }
 }

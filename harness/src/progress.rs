@@ -99,10 +99,9 @@ impl Progress {
     /// A meter on stderr (a bar on a terminal, lines in a log) labelled
     /// `label` over the episodes of `run` not yet recorded.
     pub fn new(label: &str, run: &Run) -> Result<Self, RunError> {
-        let budgets = run.budgets()?;
-        let total: f64 = budgets.iter().map(|(_, b)| b).sum();
-        let meter = Meter::new(label, Self::length(total), "sim-s");
-        Ok(Self::with_meter(meter, budgets).knowing(&run.results.records))
+        // `with_meter` gives the meter its length (the budgets' sum).
+        let meter = Meter::new(label, 0, "sim-s");
+        Ok(Self::with_meter(meter, run.budgets()?).knowing(&run.results.records))
     }
 
     /// The same, with the episodes `earlier` runs recorded as evidence of
