@@ -34,11 +34,7 @@ impl Policy {
         let (config, model, _) = RunDir(dir.to_path_buf()).load_model(device, pick)?;
         // A squeeze network trained on a perception network's estimates
         // (two-stage-F, efficient seg) drives from them too.
-        let perception = config
-            .perception
-            .as_deref()
-            .map(|p| RunDir(p.to_path_buf()).load_estimator(Pick::Stale, config.coarse, device))
-            .transpose()?;
+        let perception = crate::train::perception_of(&config, device)?;
         let mut policy = Self::from_model(model, config, device);
         policy.perception = perception;
         Ok(policy)

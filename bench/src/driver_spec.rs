@@ -260,14 +260,14 @@ impl DriverSpec {
             line.push_str(&run_identity(run, *pick)?);
         }
         // A squeeze run trained on a perception run's estimates (two-stage-F,
-        // efficient seg) drives from that run's stale weights (`Policy::load`):
+        // efficient seg) drives from that run's weights too (`Policy::load`):
         // retraining it changes the driver though this run's files do not.
         let config = agent::train::RunDir(path.clone())
             .read_config()
             .map_err(|e| e.to_string())?;
         if let Some(p) = &config.perception {
             line.push_str(" perception ");
-            line.push_str(&run_identity(p, Pick::Stale)?);
+            line.push_str(&run_identity(p, agent::train::PERCEPTION_PICK)?);
         }
         Ok(line)
     }

@@ -35,6 +35,21 @@ use crate::optim::{Adam, Optimizer};
 use crate::{CheckpointError, DataError, Error};
 use metrics::Record;
 
+/// The checkpoint of the perception run a squeeze run trains on and later
+/// drives from (`TrainConfig::perception`: two-stage-F, efficient seg):
+/// where its early stopping fired, as for every teacher.
+pub const PERCEPTION_PICK: Pick = Pick::Stale;
+
+/// The perception network whose estimates `config`'s run trains and drives
+/// on, where it names one.
+pub fn perception_of(config: &TrainConfig, device: Device) -> Result<Option<Estimator>, Error> {
+    config
+        .perception
+        .as_deref()
+        .map(|p| RunDir(p.to_path_buf()).load_estimator(PERCEPTION_PICK, config.coarse, device))
+        .transpose()
+}
+
 /// Files of a run directory.
 #[derive(Debug, Clone)]
 pub struct RunDir(pub PathBuf);
@@ -192,11 +207,7 @@ pub fn train(
     let run = RunDir(out.to_path_buf());
     let _lock = sim::lock::OutputLock::dir(out, "agent train")?;
     let (model, mut opt, mut progress, mut losses) = start_or_resume(config, &run, opts.device)?;
-    let estimator = config
-        .perception
-        .as_deref()
-        .map(|p| RunDir(p.to_path_buf()).load_estimator(Pick::Stale, config.coarse, opts.device))
-        .transpose()?;
+    let estimator = perception_of(config, opts.device)?;
     let end = opts
         .stop_after
         .map_or(config.max_steps, |s| s.min(config.max_steps));
