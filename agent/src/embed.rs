@@ -173,8 +173,9 @@ pub fn cached(
     }
     // One writer per cache: a second process computing the same one is
     // refused (naming the first) rather than racing it; readers of a
-    // finished cache take no lock.
-    let _lock = sim::lock::OutputLock::file(&path, "agent embed")?;
+    // finished cache take no lock. The label names the work, not the
+    // command: `agent embed` and `agent train mimic` both compute caches.
+    let _lock = sim::lock::OutputLock::file(&path, "a run computing these squeeze embeddings")?;
     if path.exists()
         && let Some(e) = read_cache(&path, ds.len())?
     {
