@@ -175,7 +175,7 @@ pub fn cached(
     // refused (naming the first) rather than racing it; readers of a
     // finished cache take no lock. The label names the work, not the
     // command: `agent embed` and `agent train mimic` both compute caches.
-    let _lock = sim::lock::OutputLock::file(&path, "a run computing these squeeze embeddings")?;
+    let _lock = sim::lock::OutputLock::file(&path, "computing these squeeze embeddings")?;
     if path.exists()
         && let Some(e) = read_cache(&path, ds.len())?
     {

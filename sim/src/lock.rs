@@ -21,7 +21,7 @@ pub enum LockError {
         output: PathBuf,
         /// The lock file.
         path: PathBuf,
-        /// What the holder wrote into the lock file (its command and process id).
+        /// What the holder wrote into the lock file (its command or its work, and its process id).
         holder: String,
     },
     /// The lock file could not be created or locked.
