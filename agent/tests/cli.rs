@@ -96,8 +96,9 @@ fn every_training_command_of_the_scripts_parses() {
     // compare: 8 networks, each in two steps, less the first steps
     // committed under models/ that the script goes on from; ablate: 3
     // intention subsets and their control, once for the default seed, +
-    // 3 + 2 + 4 + 2 mimic, the mimic networks in two steps.
-    assert_eq!(checked, 8 * 2 - committed_first_steps() + 4 + 11 * 2);
+    // 3 + 3 + 4 + 2 mimic (Table 5's two and their control), the mimic
+    // networks in two steps.
+    assert_eq!(checked, 8 * 2 - committed_first_steps() + 4 + 12 * 2);
 }
 
 /// The first steps `scripts/compare` skips: committed as
