@@ -11,15 +11,9 @@ use std::path::{Path, PathBuf};
 /// Top-level module → the top-level modules it uses.
 type Graph = BTreeMap<String, BTreeSet<String>>;
 
-fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
-    for entry in std::fs::read_dir(dir).unwrap() {
-        let path = entry.unwrap().path();
-        if path.is_dir() {
-            rust_files(&path, out);
-        } else if path.extension().is_some_and(|e| e == "rs") {
-            out.push(path);
-        }
-    }
+/// The Rust files under `dir`.
+fn rust_files(dir: &Path) -> Vec<PathBuf> {
+    samdrive_tests::files_under(dir, &|p| p.extension().is_some_and(|e| e == "rs"))
 }
 
 /// The code of a file without comments and without what follows its first
@@ -76,8 +70,7 @@ fn crate_paths(code: &str) -> BTreeSet<String> {
 
 /// The module graph of the library crate in `src`.
 fn graph(src: &Path) -> Graph {
-    let mut files = Vec::new();
-    rust_files(src, &mut files);
+    let files = rust_files(src);
     let modules: BTreeSet<String> = files.iter().filter_map(|f| top_module(src, f)).collect();
     let mut g = Graph::new();
     for f in &files {
@@ -169,7 +162,7 @@ fn cycles(g: &Graph) -> Vec<Vec<String>> {
 
 #[test]
 fn no_library_crate_has_a_module_cycle() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let root = samdrive_tests::workspace_root();
     let mut found = Vec::new();
     for krate in ["sim", "agent", "harness", "bench", "meter"] {
         let g = graph(&root.join(krate).join("src"));

@@ -9,11 +9,6 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-/// The workspace root (this crate lives in `tests/`).
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
-}
-
 /// Whether `path` is a shell script: a `.sh` file, or one whose first line
 /// names bash or sh.
 fn is_shell(path: &Path) -> bool {
@@ -28,21 +23,6 @@ fn is_shell(path: &Path) -> bool {
     first.starts_with("#!") && (first.contains("bash") || first.ends_with("/sh"))
 }
 
-/// The shell scripts under `dir`, recursively.
-fn scripts(dir: &Path, out: &mut Vec<PathBuf>) {
-    let Ok(entries) = std::fs::read_dir(dir) else {
-        return;
-    };
-    for entry in entries {
-        let path = entry.unwrap().path();
-        if path.is_dir() {
-            scripts(&path, out);
-        } else if is_shell(&path) {
-            out.push(path);
-        }
-    }
-}
-
 /// Whether bash parses `path` without running it; else its message.
 fn parses(path: &Path) -> Result<(), String> {
     let out = Command::new("bash").arg("-n").arg(path).output().unwrap();
@@ -55,10 +35,11 @@ fn parses(path: &Path) -> Result<(), String> {
 
 #[test]
 fn every_shell_script_parses() {
-    let mut found = Vec::new();
-    for dir in ["scripts", ".ci", "examples"] {
-        scripts(&root().join(dir), &mut found);
-    }
+    let root = samdrive_tests::workspace_root();
+    let found: Vec<PathBuf> = ["scripts", ".ci", "examples"]
+        .iter()
+        .flat_map(|dir| samdrive_tests::files_under(&root.join(dir), &is_shell))
+        .collect();
     let names: Vec<String> = found
         .iter()
         .filter_map(|p| Some(p.file_name()?.to_str()?.to_string()))
